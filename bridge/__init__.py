@@ -1,0 +1,3 @@
+"""The bridge: the command line, wire protocols and the servers that answer pose queries."""
+
+__all__: list[str] = []

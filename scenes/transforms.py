@@ -1,0 +1,126 @@
+"""Rotations and rigid transforms in SimTwo's conventions (right-handed, z up, radians)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from scenes.model import Pose3D, Quat, Vec3
+
+
+def rot_x(a: float) -> np.ndarray:
+    """Rotation by `a` radians about the x axis (maps body vectors to the parent frame)."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    """Rotation by `a` radians about the y axis."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    """Rotation by `a` radians about the z axis."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_xyz(rx: float, ry: float, rz: float) -> np.ndarray:
+    """SimTwo's ``rot_deg`` rotation (already in radians): R = Rz(rz)·Ry(ry)·Rx(rx).
+
+    Extrinsic x, then y, then z: the same as PyBullet's ``getQuaternionFromEuler``.
+    """
+    return rot_z(rz) @ rot_y(ry) @ rot_x(rx)
+
+
+def quat_from_matrix(m: np.ndarray) -> Quat:
+    """Unit quaternion (x, y, z, w) of a rotation matrix, with w >= 0."""
+    m = np.asarray(m, dtype=float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        w, x, y, z = (
+            0.25 * s,
+            (m[2, 1] - m[1, 2]) / s,
+            (m[0, 2] - m[2, 0]) / s,
+            (m[1, 0] - m[0, 1]) / s,
+        )
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        w, x, y, z = (
+            (m[2, 1] - m[1, 2]) / s,
+            0.25 * s,
+            (m[0, 1] + m[1, 0]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+        )
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        w, x, y, z = (
+            (m[0, 2] - m[2, 0]) / s,
+            (m[0, 1] + m[1, 0]) / s,
+            0.25 * s,
+            (m[1, 2] + m[2, 1]) / s,
+        )
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        w, x, y, z = (
+            (m[1, 0] - m[0, 1]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+            (m[1, 2] + m[2, 1]) / s,
+            0.25 * s,
+        )
+    q = np.array([x, y, z, w])
+    q /= np.linalg.norm(q)
+    if q[3] < 0:
+        q = -q
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+def matrix_from_quat(q: Quat) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def pose_from(rotation: np.ndarray, position: np.ndarray | Vec3) -> Pose3D:
+    """A `Pose3D` from a rotation matrix and a position (m)."""
+    p = np.asarray(position, dtype=float)
+    return Pose3D(
+        position=(float(p[0]), float(p[1]), float(p[2])), quaternion=quat_from_matrix(rotation)
+    )
+
+
+def rotation(pose: Pose3D) -> np.ndarray:
+    """Rotation matrix of a pose (frame axes as columns, in the parent frame)."""
+    return matrix_from_quat(pose.quaternion)
+
+
+def compose(parent: Pose3D, child: Pose3D) -> Pose3D:
+    """Pose of `child` (given in `parent`'s frame) in the frame `parent` is given in."""
+    r = rotation(parent)
+    return pose_from(r @ rotation(child), r @ np.asarray(child.position) + parent.position)
+
+
+def transform_point(pose: Pose3D, point: Vec3 | np.ndarray) -> np.ndarray:
+    """A point given in `pose`'s frame, expressed in the frame `pose` is given in."""
+    return rotation(pose) @ np.asarray(point, dtype=float) + np.asarray(pose.position)
+
+
+def heading(pose: Pose3D) -> float:
+    """Heading (rad, CCW from world +x) of the local +x axis, as SimTwo's GetRobotTheta."""
+    x_axis = rotation(pose)[:, 0]
+    return math.atan2(x_axis[1], x_axis[0])
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    w = math.remainder(a, math.tau)
+    return math.pi if w == -math.pi else w
