@@ -72,16 +72,22 @@ class CameraModel:
             focal_length=self.focal_length, width=width, height=height, near=self.near, far=self.far
         )
 
-    def projection_matrix(self) -> list[float]:
-        """OpenGL projection matrix (column-major, 16 floats) as PyBullet expects."""
+    def projection_matrix(self, shift_px: tuple[float, float] = (0.0, 0.0)) -> list[float]:
+        """OpenGL projection matrix (column-major, 16 floats) as PyBullet expects.
+
+        shift_px moves the image content by (right, down) pixels, for rasterisers whose
+        pixel centres are not at half-integers.
+        """
         # aspect 4:3 whatever the output size: the frame is SimTwo's, resampled.
         t = self.near * (SIMTWO_HEIGHT / 2) / self.focal_px
         r = self.near * (SIMTWO_WIDTH / 2) / self.focal_px
         n, f = self.near, self.far
+        sx = -2 * shift_px[0] / self.width
+        sy = 2 * shift_px[1] / self.height
         return [
             n / r, 0.0, 0.0, 0.0,
             0.0, n / t, 0.0, 0.0,
-            0.0, 0.0, -(f + n) / (f - n), -1.0,
+            sx, sy, -(f + n) / (f - n), -1.0,
             0.0, 0.0, -2 * f * n / (f - n), 0.0,
         ]  # fmt: skip
 

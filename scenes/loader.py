@@ -39,6 +39,7 @@ from scenes.model import (
     TrackShape,
     Wheel,
 )
+from scenes.textures import read_texture
 from scenes.transforms import pose_from, rot_xyz, rot_y, rot_z
 from scenes.xmlfiles import parse_xml, parse_xml_bytes, resolve_file
 from scenes.xmlvalues import Reader, run_defines
@@ -125,6 +126,9 @@ class _Loading:
         path = resolve_file(self.folder, name) if name else None
         if path is None:
             reader.warn(tex, "missing-file", f"texture file {name!r} not found")
+        elif read_texture(path) is None:
+            reader.warn(tex, "missing-file", f"texture file {name!r} cannot be decoded as an image")
+            path = None
         else:
             self.digest.update(self.name(path).lower().encode() + b"\0" + path.read_bytes())
         return Texture(name=name, path=path, scale=scale)
@@ -173,7 +177,7 @@ def _load(
         if strict and st.warnings:
             raise SceneError(str(st.warnings[0]))
     environment = read_environment(folder, st.warnings)
-    found = find_markers(obstacles, folder, st.warnings) if markers else ()
+    found = find_markers(obstacles) if markers else ()
     if strict and st.warnings:
         raise SceneError(str(st.warnings[0]))
     return Scene(

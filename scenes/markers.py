@@ -8,13 +8,10 @@ the scene's XML and textures rather than a hand-written table.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 
-from scenes.errors import SceneWarning
-from scenes.model import Marker, Obstacle, Source
+from scenes.model import Marker, Obstacle
 from scenes.textures import read_texture, sample_grid, texture_coords
 from scenes.transforms import rotation
 
@@ -36,11 +33,7 @@ def _precise_detector() -> cv2.aruco.ArucoDetector:
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY), params)
 
 
-def find_markers(
-    obstacles: tuple[Obstacle, ...] | list[Obstacle],
-    folder: Path,
-    warnings: list[SceneWarning],
-) -> list[Marker]:
+def find_markers(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> list[Marker]:
     """Every ArUco marker on a textured cuboid face of the static obstacles, sorted by ID.
 
     A marker decoded on a face that another obstacle covers (it faces into a wall) is
@@ -54,16 +47,7 @@ def find_markers(
         if ob.shape.kind != "cuboid" or tex is None or tex.path is None:
             continue
         image = read_texture(tex.path)
-        if image is None:
-            source = ob.source or Source(str(tex.path))
-            warnings.append(
-                SceneWarning(
-                    "missing-file",
-                    f"texture file {tex.name!r} cannot be decoded as an image",
-                    source.file,
-                    source.line,
-                )
-            )
+        if image is None:  # the loader has warned about it already
             continue
         others = [o for o in obstacles if o is not ob]
         for side in (1, -1):

@@ -102,7 +102,10 @@ class World:
         env = scene.environment
         light = np.asarray(env.light_position, dtype=float)
         self._light = (light / np.linalg.norm(light)).tolist()
-        self._projection = self.camera.projection_matrix()
+        # TinyRenderer puts pixel centres half a pixel off OpenGL's (measured: +0.5 px right,
+        # -0.5 px down); shifting the frustum back makes renders match the pinhole model.
+        shift = (-0.5, 0.5) if renderer == "tiny" else (0.0, 0.0)
+        self._projection = self.camera.projection_matrix(shift)
         # The floor plane's colour as TinyRenderer would light it (normal +z).
         lit = min(1.0, _AMBIENT + max(0.0, self._light[2]))
         self._floor_rgb = np.clip(np.asarray(env.floor_color) * lit * 255, 0, 255).astype(np.uint8)

@@ -1,19 +1,16 @@
-"""Tests of the bundled RobotAtFactory 4.0 scene: its textures and its SimTwo XML.
+"""Tests of the bundled RobotAtFactory 4.0 scene: its textures, its files and its scene model.
 
-The XML is read here with a small evaluator of SimTwo's expression grammar and SimTwo's
-placement rules (spec §1.3: obstacle world position R_o·p_l + p_o, world rotation R_l·R_o), so
-these tests check the files themselves, independently of the scene loader.
-World frame: origin at the field centre, z up; metres.
+The textures are checked against the generator (scenes/factory_textures.py); the geometry is
+checked on the scene model that `scenes.load` reads from the folder, against the RobotAtFactory
+layout of spec §6 (with this scene's file and obstacle names). World frame: origin at the field
+centre, z up; metres, radians, seconds.
 """
 
 from __future__ import annotations
 
-import ast
 import math
 import os
-from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
-from functools import cache
+from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -21,177 +18,52 @@ import numpy as np
 import pytest
 from lxml import etree
 
+import scenes
 from scenes import factory_textures as ft
+from scenes.model import Controller, Drive, Environment, Motor, Obstacle, Robot
+from scenes.placement import camera_start_pose
+from scenes.transforms import rot_x, rot_xyz, rot_y, rot_z, rotation
 
-SCENE = Path(ft.__file__).resolve().parent / "robotatfactory4"
+SCENE = scenes.BUNDLED_SCENE
 XML_FILES = ("scene.xml", "field.xml", "agv.xml", "part.xml", "warehouse_in.xml",
              "warehouse_out.xml", "machine_a.xml", "machine_b.xml")  # fmt: skip
 
+X, Y, Z = np.eye(3)
+DEG = math.pi / 180
+WALL_BLUE = (30 / 255, 144 / 255, 1.0, 1.0)
+WHITE = (1.0, 1.0, 1.0, 1.0)
+
+
+@pytest.fixture(scope="module")
+def scene() -> scenes.Scene:
+    return scenes.load(scenes.BUNDLED_SCENE)
+
+
+def rgba(r: int, g: int, b: int) -> tuple[float, float, float, float]:
+    """An XML ``color_rgb`` (0..255) as the model's RGBA in [0, 1]."""
+    return (r / 255, g / 255, b / 255, 1.0)
+
+
+def world_box(obstacle: Obstacle) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper world corners of an axis-aligned obstacle (world extents |R|·size)."""
+    centre = np.asarray(obstacle.pose.position)
+    half = np.abs(rotation(obstacle.pose)) @ np.asarray(obstacle.shape.size) / 2
+    return centre - half, centre + half
+
+
+def in_body_frame(pose: scenes.Pose3D, point) -> np.ndarray:
+    """A world point expressed in the frame of `pose`."""
+    return rotation(pose).T @ (np.asarray(point, dtype=float) - np.asarray(pose.position))
+
+
 # ---------------------------------------------------------------------------------------------
-# Reading the XML the way SimTwo does
-
-
-_FUNCTIONS: dict[str, Callable[..., float]] = {
-    "pi": lambda: math.pi,
-    "sqrt": math.sqrt,
-    "sqr": lambda a: a * a,
-    "pow": math.pow,
-    "sin": math.sin,
-    "cos": math.cos,
-    "rad": math.radians,
-    "deg": math.degrees,
-}
-_BINARY = {
-    ast.Add: lambda a, b: a + b,
-    ast.Sub: lambda a, b: a - b,
-    ast.Mult: lambda a, b: a * b,
-    ast.Div: lambda a, b: a / b,
-}
-
-
-def evaluate(text: str, constants: Mapping[str, float]) -> float:
-    """Evaluate a SimTwo expression (+ - * / parentheses, constants, functions)."""
-    return _evaluate_node(ast.parse(text.strip(), mode="eval").body, constants)
-
-
-def _evaluate_node(node: ast.expr, constants: Mapping[str, float]) -> float:
-    match node:
-        case ast.Constant(value=float() | int() as value) if not isinstance(value, bool):
-            return float(value)
-        case ast.Name(id=name):
-            return constants[name.lower()]  # SimTwo names are case-insensitive
-        case ast.UnaryOp(op=ast.USub(), operand=operand):
-            return -_evaluate_node(operand, constants)
-        case ast.UnaryOp(op=ast.UAdd(), operand=operand):
-            return _evaluate_node(operand, constants)
-        case ast.BinOp(left=left, op=op, right=right) if type(op) in _BINARY:
-            return _BINARY[type(op)](
-                _evaluate_node(left, constants), _evaluate_node(right, constants)
-            )
-        case ast.Call(func=ast.Name(id=name), args=args, keywords=[]):
-            return _FUNCTIONS[name.lower()](*(_evaluate_node(a, constants) for a in args))
-    raise ValueError(f"not a SimTwo expression: {ast.unparse(node)}")
+# Files
 
 
 def parse_xml(name: str) -> etree._Element:
     """Parse one scene file with a strict parser (our own files must be well-formed)."""
     parser = etree.XMLParser(remove_comments=True, recover=False, resolve_entities=False)
     return etree.parse(str(SCENE / name), parser).getroot()
-
-
-def register_defines(defines: etree._Element, constants: dict[str, float]) -> None:
-    """Add the <const> children of a <defines> element, in document order."""
-    for const in defines.iter("const"):
-        constants[const.get("name").lower()] = evaluate(const.get("value"), constants)
-
-
-def vector(parent: etree._Element, tag: str, constants: Mapping[str, float]) -> np.ndarray:
-    """Return the x, y, z attributes of ``parent``'s child ``tag``; missing ones are 0."""
-    child = parent.find(tag)
-    if child is None:
-        return np.zeros(3)
-    return np.array([evaluate(child.get(a, "0"), constants) for a in "xyz"])
-
-
-def value(
-    parent: etree._Element, path: str, attribute: str, constants: Mapping[str, float]
-) -> float:
-    """Evaluate one attribute of the element at ``path`` below ``parent``."""
-    return evaluate(parent.find(path).get(attribute), constants)
-
-
-def rotation(rot_deg: np.ndarray) -> np.ndarray:
-    """SimTwo's rot_deg matrix Rz(z)·Ry(y)·Rx(x) (degrees in, body-to-parent out)."""
-    rx, ry, rz = np.radians(rot_deg)
-    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
-    x_rot = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    y_rot = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    z_rot = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return z_rot @ y_rot @ x_rot
-
-
-@dataclass(frozen=True)
-class Placed:
-    """One obstacle cuboid in world coordinates, composed as SimTwo does."""
-
-    element: etree._Element
-    centre: np.ndarray
-    rotation: np.ndarray
-    size: np.ndarray
-    constants: dict[str, float]
-
-    @property
-    def world_size(self) -> np.ndarray:
-        """Extents along the world axes (exact for the axis-aligned walls)."""
-        return np.abs(self.rotation) @ self.size
-
-
-@dataclass(frozen=True)
-class RobotPlacement:
-    """A scene <robot> element: its ID, body file, pos, yaw and the constants it sees."""
-
-    name: str
-    file: str
-    pos: np.ndarray
-    yaw_deg: float
-    constants: dict[str, float]
-
-
-@dataclass(frozen=True)
-class SceneContents:
-    obstacles: dict[str, Placed]
-    robots: list[RobotPlacement]
-
-
-@cache
-def scene_contents() -> SceneContents:
-    """Walk scene.xml in document order with SimTwo's scoping of constants (spec §1.4)."""
-    constants: dict[str, float] = {}
-    obstacles: dict[str, Placed] = {}
-    robots: list[RobotPlacement] = []
-    for child in parse_xml("scene.xml"):
-        if child.tag == "defines":
-            register_defines(child, constants)
-        elif child.tag == "obstacle":
-            group = child.find("ID").get("name")
-            p_o = vector(child, "pos", constants)
-            r_o = rotation(vector(child, "rot_deg", constants))
-            for item in parse_xml(child.find("body").get("file")):
-                if item.tag == "defines":  # obstacle-file constants are global
-                    register_defines(item, constants)
-                elif item.tag == "cuboid":
-                    name = group + item.find("ID").get("value")
-                    obstacles[name] = Placed(
-                        element=item,
-                        centre=r_o @ vector(item, "pos", constants) + p_o,
-                        rotation=rotation(vector(item, "rot_deg", constants)) @ r_o,
-                        size=vector(item, "size", constants),
-                        constants=dict(constants),
-                    )
-        elif child.tag == "robot":
-            robots.append(
-                RobotPlacement(
-                    name=child.find("ID").get("name"),
-                    file=child.find("body").get("file"),
-                    pos=vector(child, "pos", constants),
-                    yaw_deg=vector(child, "rot_deg", constants)[2],
-                    constants=dict(constants),
-                )
-            )
-    return SceneContents(obstacles, robots)
-
-
-def robot_file(placement: RobotPlacement) -> tuple[etree._Element, dict[str, float]]:
-    """Parse a robot file; its constants are a local copy of the scene's (spec §1.4)."""
-    root = parse_xml(placement.file)
-    constants = dict(placement.constants)
-    for defines in root.iter("defines"):
-        register_defines(defines, constants)
-    return root, constants
-
-
-# ---------------------------------------------------------------------------------------------
-# Files
 
 
 @pytest.mark.parametrize("name", XML_FILES)
@@ -224,8 +96,25 @@ def test_referenced_files_exist_with_exact_case() -> None:
     assert missing == []
 
 
+def test_loaded_scene_finds_every_file_under_its_exact_name(scene: scenes.Scene) -> None:
+    # The loader resolves names case-insensitively, as SimTwo on Windows does; the bundled
+    # scene must not depend on that.
+    present = set(os.listdir(SCENE))
+    textures = [o.look.texture for o in scene.obstacles if o.look.texture is not None]
+    assert len(textures) == 17
+    for texture in textures:
+        assert texture.path is not None and texture.path.name == texture.name, texture.name
+        assert texture.name in present
+    assert [r.file for r in scene.robots] == ["agv.xml"] + ["part.xml"] * 4
+    assert {r.file for r in scene.robots} <= present
+
+
 def test_every_xml_file_in_the_folder_is_checked() -> None:
     assert sorted(p.name for p in SCENE.glob("*.xml")) == sorted(XML_FILES)
+
+
+def test_generator_writes_into_the_bundled_scene() -> None:
+    assert scenes.BUNDLED_SCENE.resolve() == ft.SCENE_DIR
 
 
 def test_params_cfg_is_simtwos_settings_grid() -> None:
@@ -257,13 +146,66 @@ def test_config_params_ini() -> None:
 
 
 # ---------------------------------------------------------------------------------------------
+# The loaded scene
+
+
+def test_bundled_scene_loads_without_warnings(scene: scenes.Scene) -> None:
+    assert scene.warnings == ()
+    assert scene.folder == scenes.BUNDLED_SCENE
+
+
+def test_environment(scene: scenes.Scene) -> None:
+    env = scene.environment
+    assert env.light_position == pytest.approx((-1.2, -2.6, 7.5))
+    assert env.floor_color == pytest.approx((0.0, 0.451, 0.0))
+    assert env.shadows is True
+    assert env.sky_dome is True
+    assert env.script_period == pytest.approx(0.040)  # s
+    assert env.physics_dt == pytest.approx(0.001)  # s
+    assert env.udp_port == 9808
+    assert isinstance(env, Environment)
+
+
+def test_scene_constants(scene: scenes.Scene) -> None:
+    # scene.xml's constants, then the ones field.xml adds (spec §6.1, this scene's names).
+    assert scene.constants == pytest.approx(
+        {
+            "BASE_HEIGHT": 0.002,
+            "WALL_HEIGHT": 0.065,
+            "WALL_THICKNESS": 0.02,
+            "CELL_X": 0.15,
+            "CELL_Y": 0.08,
+            "MARKER_SIZE": 0.055,
+            "MARKER_THICKNESS": 0.001,
+            "MARKER_Z": 0.0995,
+            "WAREHOUSE_POS_X": 0.47,
+            "WAREHOUSE_POS_Y": 0.54,
+            "MACHINE_POS_X": 0.3475,
+            "MACHINE_POS_Y": 0.075,
+            "PART_POS_Z": 0.0021,
+            "FIELD_X": 1.68,
+            "FIELD_Y": 1.18,
+            "FIELD_HEIGHT": 0.001,
+        },
+        abs=1e-15,
+    )
+
+
+def test_scene_has_only_obstacles_and_robots(scene: scenes.Scene) -> None:
+    assert (scene.things, scene.tracks, scene.sensors) == ((), (), ())
+
+
+# ---------------------------------------------------------------------------------------------
 # Textures
 
 
 def _detector() -> cv2.aruco.ArucoDetector:
-    params = cv2.aruco.DetectorParameters()
+    """The project's detector with sub-pixel corners, for sub-millimetre floor positions."""
+    detector = scenes.aruco_detector()
+    params = detector.getDetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-    return cv2.aruco.ArucoDetector(ft.aruco_dictionary(), params)
+    detector.setDetectorParameters(params)
+    return detector
 
 
 def _read_grey(path: Path) -> np.ndarray:
@@ -358,88 +300,135 @@ def test_regenerated_textures_are_byte_identical(tmp_path: Path, capsys) -> None
 
 
 # ---------------------------------------------------------------------------------------------
-# Geometry
+# Markers the loader finds in the textures
 
+MARKER_SIZE = 0.055  # edge of a wall marker plate = its black square (m)
+MARKER_THICKNESS = 0.001
 
-X, Y, Z = np.eye(3)
-# Wall markers (spec §6.4): plate centre, then the world directions of the visible face's
-# normal, of the texture's right (object +y) and of its up (object -x).
-# 50-61 read exactly as in RobotFactoryPro2022; 62-65 are the half-turned copy of 50-53.
+# Wall markers (spec §6.4): obstacle, plate (cuboid) centre, then the world directions of the
+# visible face's outward normal, of the texture's right (ArUco corner 0 -> 1) and of its up
+# (corner 3 -> 0). 50-61 read as in RobotFactoryPro2022; 62-65 are the half-turned copy of
+# 50-53, seen un-mirrored from the field (Pro2022 shows them mirrored).
 WALL_MARKERS = {
-    50: ((-0.695, +0.5695, 0.0995), -Y, +Z, -X),
-    51: ((-0.545, +0.5695, 0.0995), -Y, +Z, -X),
-    52: ((-0.395, +0.5695, 0.0995), -Y, +Z, -X),
-    53: ((-0.245, +0.5695, 0.0995), -Y, +Z, -X),
-    54: ((+0.358, +0.000, 0.0995), +X, -Z, +Y),
-    55: ((+0.358, +0.150, 0.0995), +X, -Z, +Y),
-    56: ((-0.337, -0.150, 0.0995), +X, -Z, +Y),
-    57: ((-0.337, +0.000, 0.0995), +X, -Z, +Y),
-    58: ((+0.337, +0.000, 0.0995), -X, -Z, -Y),
-    59: ((+0.337, +0.150, 0.0995), -X, -Z, -Y),
-    60: ((-0.358, -0.150, 0.0995), -X, -Z, -Y),
-    61: ((-0.358, +0.000, 0.0995), -X, -Z, -Y),
-    62: ((+0.695, -0.5695, 0.0995), +Y, +Z, +X),
-    63: ((+0.545, -0.5695, 0.0995), +Y, +Z, +X),
-    64: ((+0.395, -0.5695, 0.0995), +Y, +Z, +X),
-    65: ((+0.245, -0.5695, 0.0995), +Y, +Z, +X),
+    50: ("warehouse_in_marker_50", (-0.695, +0.5695, 0.0995), -Y, +Z, -X),
+    51: ("warehouse_in_marker_51", (-0.545, +0.5695, 0.0995), -Y, +Z, -X),
+    52: ("warehouse_in_marker_52", (-0.395, +0.5695, 0.0995), -Y, +Z, -X),
+    53: ("warehouse_in_marker_53", (-0.245, +0.5695, 0.0995), -Y, +Z, -X),
+    54: ("machine_b_marker_54", (+0.358, +0.000, 0.0995), +X, -Z, +Y),
+    55: ("machine_b_marker_55", (+0.358, +0.150, 0.0995), +X, -Z, +Y),
+    56: ("machine_a_marker_56", (-0.337, -0.150, 0.0995), +X, -Z, +Y),
+    57: ("machine_a_marker_57", (-0.337, +0.000, 0.0995), +X, -Z, +Y),
+    58: ("machine_b_marker_58", (+0.337, +0.000, 0.0995), -X, -Z, -Y),
+    59: ("machine_b_marker_59", (+0.337, +0.150, 0.0995), -X, -Z, -Y),
+    60: ("machine_a_marker_60", (-0.358, -0.150, 0.0995), -X, -Z, -Y),
+    61: ("machine_a_marker_61", (-0.358, +0.000, 0.0995), -X, -Z, -Y),
+    62: ("warehouse_out_marker_62", (+0.695, -0.5695, 0.0995), +Y, +Z, +X),
+    63: ("warehouse_out_marker_63", (+0.545, -0.5695, 0.0995), +Y, +Z, +X),
+    64: ("warehouse_out_marker_64", (+0.395, -0.5695, 0.0995), +Y, +Z, +X),
+    65: ("warehouse_out_marker_65", (+0.245, -0.5695, 0.0995), +Y, +Z, +X),
 }
+# Detected corners are good to a few µm; allow 0.05 mm.
+CORNER_TOL = 5e-5
 
 
-def _marker_group(marker_id: int) -> str:
-    if marker_id in range(50, 54):
-        return "warehouse_in_"
-    if marker_id in range(62, 66):
-        return "warehouse_out_"
-    return "machine_b_" if marker_id in (54, 55, 58, 59) else "machine_a_"
+def _obstacle(scene: scenes.Scene, name: str) -> Obstacle:
+    (found,) = [o for o in scene.obstacles if o.name == name]
+    return found
 
 
-def _distance_to_box(point: np.ndarray, box: Placed) -> float:
-    """Distance from a point to an axis-aligned world box (0 on or inside it)."""
-    excess = np.abs(point - box.centre) - box.world_size / 2
-    return float(np.linalg.norm(np.maximum(excess, 0.0)))
+def test_markers_are_the_floor_and_wall_markers(scene: scenes.Scene) -> None:
+    ids = [m.id for m in scene.markers]
+    assert ids == sorted({m.marker_id for m in ft.FLOOR_MARKERS} | set(WALL_MARKERS))
+    assert len(ids) == 33 + 16
+
+
+def test_floor_markers_in_the_loaded_scene(scene: scenes.Scene) -> None:
+    for expected in ft.FLOOR_MARKERS:
+        m = scene.marker(expected.marker_id)
+        assert (m.obstacle, m.mirrored) == ("field_floor", False), m.id
+        np.testing.assert_allclose(m.normal, Z, atol=1e-12)
+        corners = np.asarray(m.corners)
+        # On the field top (z = 0.001), within 0.5 mm of the table in factory_textures.py.
+        np.testing.assert_allclose(corners[:, 2], 0.001, atol=1e-12)
+        np.testing.assert_allclose(m.center, corners.mean(axis=0), atol=1e-12)
+        error = np.hypot(m.center[0] - expected.x, m.center[1] - expected.y)
+        assert error < 0.0005, f"marker {m.id}: {error * 1e3:.2f} mm"
+        assert m.size == pytest.approx(ft.FLOOR_MARKER_SIDE_M, abs=0.001), m.id
+        # Printed upright: corner 0 -> 1 along world +x, corner 3 -> 0 along world +y.
+        x_axis, y_axis = corners[1] - corners[0], corners[0] - corners[3]
+        np.testing.assert_allclose(x_axis / np.linalg.norm(x_axis), X, atol=0.02)
+        np.testing.assert_allclose(y_axis / np.linalg.norm(y_axis), Y, atol=0.02)
 
 
 @pytest.mark.parametrize("marker_id", sorted(WALL_MARKERS))
-def test_wall_marker_pose_and_reading(marker_id: int) -> None:
-    group = _marker_group(marker_id)
-    plate = scene_contents().obstacles[f"{group}marker_{marker_id}"]
-    centre, normal, right, up = WALL_MARKERS[marker_id]
-    np.testing.assert_allclose(plate.centre, centre, atol=1e-9)
-    np.testing.assert_allclose(plate.size, (0.055, 0.055, 0.001), atol=1e-12)
-    # R_l·R_o maps the plate's +z (the un-mirrored texture face) onto the visible normal.
-    np.testing.assert_allclose(plate.rotation @ Z, normal, atol=1e-12)
-    np.testing.assert_allclose(plate.rotation @ Y, right, atol=1e-12)
-    np.testing.assert_allclose(plate.rotation @ -X, up, atol=1e-12)
-    # The -z face lies on the marker support, the +z face 1 mm proud of it.
-    support = scene_contents().obstacles[f"{group}marker_support"]
-    half = plate.size[2] / 2
-    assert _distance_to_box(plate.centre - half * normal, support) == pytest.approx(0, abs=1e-12)
-    assert _distance_to_box(plate.centre + half * normal, support) == pytest.approx(2 * half)
+def test_wall_marker_in_the_loaded_scene(scene: scenes.Scene, marker_id: int) -> None:
+    name, centre, normal, right, up = WALL_MARKERS[marker_id]
+    m = scene.marker(marker_id)
+    assert m.obstacle == name
+    assert m.mirrored is False  # 62-65 included: their visible face is the +z face
+    np.testing.assert_allclose(m.normal, normal, atol=1e-12)
+    # The corners lie on the visible face, half a plate thickness in front of the centre.
+    face_centre = np.asarray(centre) + normal * MARKER_THICKNESS / 2
+    np.testing.assert_allclose(m.center, face_centre, atol=CORNER_TOL)
+    assert m.size == pytest.approx(MARKER_SIZE, abs=CORNER_TOL)
+    h = MARKER_SIZE / 2
+    # ArUco order: top-left, top-right, bottom-right, bottom-left of the un-mirrored view.
+    signs = ((-1, 1), (1, 1), (1, -1), (-1, -1))
+    expected = [face_centre + h * (sx * right + sy * up) for sx, sy in signs]
+    np.testing.assert_allclose(m.corners, expected, atol=CORNER_TOL)
 
 
 @pytest.mark.parametrize("marker_id", sorted(WALL_MARKERS))
-def test_wall_marker_texture_spans_the_plate(marker_id: int) -> None:
-    plate = scene_contents().obstacles[f"{_marker_group(marker_id)}marker_{marker_id}"]
-    texture = plate.element.find("texture")
-    assert texture.get("name") == ft.wall_marker_file_name(marker_id)
+def test_wall_marker_plate(scene: scenes.Scene, marker_id: int) -> None:
+    name, centre, normal, right, up = WALL_MARKERS[marker_id]
+    plate = _obstacle(scene, name)
+    assert plate.shape.kind == "cuboid"
+    np.testing.assert_allclose(plate.pose.position, centre, atol=1e-9)
+    np.testing.assert_allclose(plate.shape.size, (MARKER_SIZE, MARKER_SIZE, MARKER_THICKNESS))
+    # The plate's +z face (the un-mirrored texture face) is the visible one.
+    r = rotation(plate.pose)
+    np.testing.assert_allclose(r @ Z, normal, atol=1e-12)
+    np.testing.assert_allclose(r @ Y, right, atol=1e-12)
+    np.testing.assert_allclose(r @ -X, up, atol=1e-12)
     # One texture period = the 55 mm plate, so the whole 7 x 7-cell marker shows.
-    assert evaluate(texture.get("scale"), plate.constants) == pytest.approx(1 / 0.055)
-    colour = plate.element.find("color_rgb")
-    assert [colour.get(c) for c in "rgb"] == ["255", "255", "255"]
+    texture = plate.look.texture
+    assert texture is not None and texture.name == ft.wall_marker_file_name(marker_id)
+    assert texture.scale == pytest.approx(1 / MARKER_SIZE)
+    assert plate.look.color == pytest.approx(WHITE)
+    # The back face lies on the face of the marker support, the front face 1 mm proud of it,
+    # and the plate sits within the support's extent along the other two axes.
+    plate_lo, plate_hi = world_box(plate)
+    support_lo, support_hi = world_box(_obstacle(scene, plate.group + "marker_support"))
+    axis = int(np.argmax(np.abs(normal)))
+    if normal[axis] > 0:
+        assert plate_lo[axis] == pytest.approx(support_hi[axis], abs=1e-12)
+    else:
+        assert plate_hi[axis] == pytest.approx(support_lo[axis], abs=1e-12)
+    others = [k for k in range(3) if k != axis]
+    assert (support_lo[others] <= plate_lo[others] + 1e-12).all()
+    assert (plate_hi[others] <= support_hi[others] + 1e-12).all()
 
 
-def test_outgoing_marker_rotation_derivation() -> None:
-    group = rotation(np.array([0.0, 0.0, 180.0]))
-    pro2022 = rotation(np.array([90.0, 0.0, 0.0])) @ group
-    ours = rotation(np.array([-90.0, 0.0, 0.0])) @ group
+def test_outgoing_marker_rotation_derivation(scene: scenes.Scene) -> None:
+    # SimTwo's obstacle rotation is R_local · R_group (spec §1.3).
+    group = rot_z(180 * DEG)
+    pro2022 = rot_xyz(90 * DEG, 0, 0) @ group
+    ours = rot_xyz(-90 * DEG, 0, 0) @ group
     # Pro2022's rot_deg x=90 leaves the +z face pointing into the wall (-y): mirrored view.
     np.testing.assert_allclose(pro2022 @ Z, -Y, atol=1e-12)
-    # x=-90 under SimTwo's order equals the intended Rz(180)·Rx(90).
-    np.testing.assert_allclose(ours, group @ rotation(np.array([90.0, 0.0, 0.0])), atol=1e-12)
+    # x=-90 under SimTwo's order equals the intended Rz(180)·Rx(90) ...
+    np.testing.assert_allclose(ours, group @ rot_x(90 * DEG), atol=1e-12)
+    # ... and is the rotation the loader gives the outgoing warehouse's plates.
+    for marker_id in range(62, 66):
+        plate = _obstacle(scene, WALL_MARKERS[marker_id][0])
+        np.testing.assert_allclose(rotation(plate.pose), ours, atol=1e-12)
 
+
+# ---------------------------------------------------------------------------------------------
+# Walls and field (spec §6.5)
 
 WALLS = {
-    # obstacle name: world centre, world size (spec §6.5)
+    # obstacle name: world centre, world size
     "field_floor": ((0, 0, 0.0005), (1.68, 1.18, 0.001)),
     **{
         f"warehouse_in_side_wall_{k}": ((x, 0.54, 0.0325), (0.02, 0.08, 0.065))
@@ -468,31 +457,48 @@ WALLS = {
 }
 
 
-def test_obstacles_are_the_walls_field_and_markers() -> None:
-    markers = {f"{_marker_group(i)}marker_{i}" for i in WALL_MARKERS}
-    assert set(scene_contents().obstacles) == set(WALLS) | markers
+def test_obstacles_are_the_walls_field_and_markers(scene: scenes.Scene) -> None:
+    names = [o.name for o in scene.obstacles]
+    assert len(names) == len(set(names))
+    assert set(names) == set(WALLS) | {name for name, *_ in WALL_MARKERS.values()}
+    assert all(o.shape.kind == "cuboid" for o in scene.obstacles)
+    groups = {"field_", "warehouse_in_", "warehouse_out_", "machine_a_", "machine_b_"}
+    assert {o.group for o in scene.obstacles} == groups
+    assert all(o.name.startswith(o.group) for o in scene.obstacles)
 
 
 @pytest.mark.parametrize("name", sorted(WALLS))
-def test_wall_geometry_matches_pro2022(name: str) -> None:
-    placed = scene_contents().obstacles[name]
+def test_wall_geometry_matches_pro2022(scene: scenes.Scene, name: str) -> None:
+    obstacle = _obstacle(scene, name)
     centre, size = WALLS[name]
-    np.testing.assert_allclose(placed.centre, centre, atol=1e-9)
-    np.testing.assert_allclose(placed.world_size, size, atol=1e-9)
-    colour = [placed.element.find("color_rgb").get(c) for c in "rgb"]
-    assert colour == (["255"] * 3 if name == "field_floor" else ["30", "144", "255"])
+    np.testing.assert_allclose(obstacle.pose.position, centre, atol=1e-9)
+    lo, hi = world_box(obstacle)
+    np.testing.assert_allclose(hi - lo, size, atol=1e-9)
+    # Walls only turn about z, so their boxes are axis-aligned.
+    np.testing.assert_allclose(rotation(obstacle.pose) @ Z, Z, atol=1e-12)
+    expected = WHITE if name == "field_floor" else WALL_BLUE
+    assert obstacle.look.color == pytest.approx(expected)
+    if name != "field_floor":
+        assert obstacle.look.texture is None
 
 
-def test_field_texture() -> None:
-    floor = scene_contents().obstacles["field_floor"]
-    texture = floor.element.find("texture")
-    assert texture.get("name") == ft.FLOOR_TEXTURE_NAME
-    assert evaluate(texture.get("scale"), floor.constants) == ft.FLOOR_TEXTURE_SCALE
+def test_field_texture(scene: scenes.Scene) -> None:
+    texture = _obstacle(scene, "field_floor").look.texture
+    assert texture is not None
+    assert texture.name == ft.FLOOR_TEXTURE_NAME
+    assert texture.path == SCENE / ft.FLOOR_TEXTURE_NAME
+    assert texture.scale == ft.FLOOR_TEXTURE_SCALE
 
 
-def test_robot_placements() -> None:
-    robots = scene_contents().robots
-    placements = [(r.name, r.file, *np.round(r.pos, 9), r.yaw_deg) for r in robots]
+# ---------------------------------------------------------------------------------------------
+# Robots (spec §6.6)
+
+
+def test_robot_placements(scene: scenes.Scene) -> None:
+    placements = [
+        (r.name, r.file, *np.round(r.placement, 9), round(r.placement_yaw / DEG, 9))
+        for r in scene.robots
+    ]
     assert placements == [
         ("AGV", "agv.xml", -0.725, -0.4, 0.0, 90.0),
         ("Part1", "part.xml", -0.69, 0.535, 0.0021, 0.0),
@@ -502,113 +508,232 @@ def test_robot_placements() -> None:
     ]
 
 
-def _ids(parent: etree._Element) -> list[tuple[str, str]]:
-    return [(child.tag, child.find("ID").get("value")) for child in parent]
+# The slide pad's 0.02 kg at (-0.055, 0, -0.008) from the 1 kg plate's centre moves the
+# BasePlate body origin to the common centre of mass (spec §2.3, §6.6).
+AGV_COM_SHIFT = 0.02 * np.array([-0.055, 0.0, -0.008]) / 1.02
 
 
-def test_agv_bodies() -> None:
-    agv, c = robot_file(scene_contents().robots[0])
-    solids = agv.find("solids")
-    assert _ids(solids) == [
-        ("cuboid", "BasePlate"),
-        ("cylinder", "WheelLeft"),
-        ("cylinder", "WheelRight"),
+def _agv(scene: scenes.Scene) -> Robot:
+    return scene.robot("AGV")
+
+
+def test_agv_start_pose(scene: scenes.Scene) -> None:
+    agv = _agv(scene)
+    pose = scenes.start_pose(agv)
+    assert (pose.x, pose.y, pose.theta) == pytest.approx((-0.72608, -0.4, math.pi / 2), abs=1e-4)
+    np.testing.assert_allclose(AGV_COM_SHIFT, (-0.001078, 0, -0.000157), atol=1e-6)
+    plate = agv.main_body
+    np.testing.assert_allclose(plate.shape_offset, -AGV_COM_SHIFT, atol=1e-12)
+    # P0: the body origin in the robot file (plate centre (0, 0, 0.0165) + shift).
+    np.testing.assert_allclose(agv.origin, np.add((0, 0, 0.0165), AGV_COM_SHIFT), atol=1e-12)
+    # The main body ends at P0 + pos, turned 90 degrees (facing +y).
+    np.testing.assert_allclose(plate.pose.position, (-0.72608, -0.4, 0.01634), atol=1e-5)
+    np.testing.assert_allclose(plate.pose.position, np.add(agv.origin, agv.placement), atol=1e-12)
+    np.testing.assert_allclose(rotation(plate.pose), rot_z(math.pi / 2), atol=1e-12)
+    # The plate's own centre.
+    plate_centre = np.asarray(plate.pose.position) + rotation(plate.pose) @ plate.shape_offset
+    np.testing.assert_allclose(plate_centre, (-0.72608, -0.39892, 0.0165), atol=1e-5)
+
+
+def test_agv_solids(scene: scenes.Scene) -> None:
+    agv = _agv(scene)
+    assert [(s.name, s.kind) for s in agv.solids] == [
+        ("BasePlate", "cuboid"),
+        ("WheelLeft", "cylinder"),
+        ("WheelRight", "cylinder"),
     ]
-    plate, left, right = solids
-    np.testing.assert_allclose(vector(plate, "size", c), (0.14, 0.105, 0.003))
-    np.testing.assert_allclose(vector(plate, "pos", c), (0, 0, 0.0165))
-    assert value(plate, "mass", "value", c) == 1
-    assert plate.find("canvas") is not None
+    plate, left, right = agv.solids
+    assert plate.shape.size == pytest.approx((0.14, 0.105, 0.003))
+    assert plate.mass == 1
+    assert plate.look.color == pytest.approx(rgba(200, 200, 200))
+    assert plate.canvas is not None
+    assert (plate.canvas.width, plate.canvas.height) == (256, 256)
     for wheel, side in ((left, 1), (right, -1)):
-        np.testing.assert_allclose(vector(wheel, "pos", c), (0, side * 0.0675, 0.0325))
-        np.testing.assert_allclose(vector(wheel, "rot_deg", c), (90, 0, 0))
-        assert value(wheel, "size", "x", c) == pytest.approx(0.0325)  # radius
-        assert value(wheel, "size", "z", c) == pytest.approx(0.006)  # width
-        assert value(wheel, "mass", "value", c) == pytest.approx(0.05)
+        assert wheel.shape.radius == pytest.approx(0.0325)
+        assert wheel.shape.size == pytest.approx((0.065, 0.065, 0.006))  # axis along local z
+        assert wheel.mass == pytest.approx(0.05)
+        assert wheel.look.color == pytest.approx(rgba(200, 200, 0))
+        # At (0, ±0.0675, 0.0325) in the robot file, turned by rot_deg x=90 (axis along y).
+        in_plate = in_body_frame(plate.pose, wheel.pose.position)
+        np.testing.assert_allclose(in_plate + agv.origin, (0, side * 0.0675, 0.0325), atol=1e-12)
+        relative = rotation(plate.pose).T @ rotation(wheel.pose)
+        np.testing.assert_allclose(relative, rot_x(90 * DEG), atol=1e-12)
+        # The wheels touch z = 0 at the start (1 mm inside the field cuboid).
+        assert wheel.pose.position[2] - wheel.shape.radius == pytest.approx(0, abs=1e-12)
+    # Left is the robot's left: world -x when facing +y.
+    assert left.pose.position[0] < plate.pose.position[0] < right.pose.position[0]
 
 
-def test_agv_shells() -> None:
-    agv, c = robot_file(scene_contents().robots[0])
-    shells = agv.find("shells")
-    assert _ids(shells) == [("camera", "camera"), ("cylinder", "Solenoid"), ("sphere", "slide pad")]
-    camera, solenoid, pad = shells
-    assert camera.find("solid").get("id") == "BasePlate"
-    np.testing.assert_allclose(vector(camera, "pos", c), (0.05, 0, 0.1))
-    np.testing.assert_allclose(vector(camera, "rot_deg", c), (120, 0, 90))
-    np.testing.assert_allclose(vector(camera, "size", c), (0.02, 0.02, 0.04))
-    assert value(camera, "focal", "length", c) == 30
-    assert camera.find("frame").get("decimation") == "4"  # a plain integer in SimTwo
-    np.testing.assert_allclose(vector(solenoid, "pos", c), (0.08, 0, 0))
-    np.testing.assert_allclose(vector(solenoid, "rot_deg", c), (0, 90, 0))
-    assert value(solenoid, "size", "x", c) == pytest.approx(0.015)
-    assert value(solenoid, "size", "z", c) == pytest.approx(0.01)
-    np.testing.assert_allclose(vector(pad, "pos", c), (-0.055, 0, -0.008))
-    assert value(pad, "radius", "value", c) == pytest.approx(0.008)
-    assert value(pad, "mass", "value", c) == pytest.approx(0.02)
+def test_agv_shells(scene: scenes.Scene) -> None:
+    agv = _agv(scene)
+    assert [(s.name, s.shape.kind, s.is_camera) for s in agv.shells] == [
+        ("camera", "cuboid", True),
+        ("Solenoid", "cylinder", False),
+        ("slide pad", "sphere", False),
+    ]
+    camera, solenoid, pad = agv.shells
+    assert {s.body for s in agv.shells} == {"BasePlate"}
+    offset = agv.main_body.shape_offset
+    # Shell poses are in the BasePlate body frame; these three were declared relative to the
+    # plate's own centre and move with it when the pad re-centres the body.
+    np.testing.assert_allclose(np.subtract(camera.pose.position, offset), (0.05, 0, 0.1))
+    np.testing.assert_allclose(rotation(camera.pose), rot_xyz(120 * DEG, 0, 90 * DEG), atol=1e-12)
+    assert camera.shape.size == pytest.approx((0.02, 0.02, 0.04))
+    assert camera.mass == 0
+    assert camera.look.color == pytest.approx(rgba(50, 140, 200))
+    np.testing.assert_allclose(np.subtract(solenoid.pose.position, offset), (0.08, 0, 0))
+    np.testing.assert_allclose(rotation(solenoid.pose), rot_y(90 * DEG), atol=1e-12)
+    assert solenoid.shape.radius == pytest.approx(0.015)
+    assert solenoid.shape.size[2] == pytest.approx(0.01)
+    assert solenoid.mass == 0
+    assert solenoid.surface.mu == pytest.approx(0.1)
+    np.testing.assert_allclose(np.subtract(pad.pose.position, offset), (-0.055, 0, -0.008))
+    assert pad.shape.radius == pytest.approx(0.008)
+    assert pad.mass == pytest.approx(0.02)
+    assert (pad.surface.mu, pad.surface.softness) == pytest.approx((0.1, 0.1))
 
 
-def test_agv_joints() -> None:
-    agv, c = robot_file(scene_contents().robots[0])
-    articulations = agv.find("articulations")
-    default = articulations.find("default")
-    assert {k: float(v) for k, v in default.find("motor").attrib.items()} == {
-        "ri": 6.1, "li": 3.4e-3, "ki": 0.2585, "vmax": 8.2, "imax": 3, "active": 1,
-    }  # fmt: skip
-    assert value(default, "gear", "ratio", c) == 1
-    assert value(default, "friction", "bv", c) == 0.0012
-    assert value(default, "friction", "fc", c) == 0.0169
-    assert value(default, "encoder", "ppr", c) == 360
-    controller = default.find("controller").attrib
-    assert dict(controller) == {"mode": "pidspeed", "kp": "1", "ki": "0", "kd": "0",
-                                "kf": "0.05", "active": "0", "period": "10"}  # fmt: skip
-    joints = articulations.findall("joint")
-    assert [j.find("ID").get("value") for j in joints] == ["LeftAxis", "RightAxis"]
-    for joint, wheel in zip(joints, ("WheelLeft", "WheelRight"), strict=True):
-        assert joint.find("type").get("value") == "Hinge"
-        assert dict(joint.find("connect").attrib) == {"B1": wheel, "B2": "BasePlate"}
-        np.testing.assert_allclose(vector(joint, "pos", c), (0, 0, 0.0325))
-        np.testing.assert_allclose(vector(joint, "axis", c), (0, 1, 0))
+def test_agv_camera_mount(scene: scenes.Scene) -> None:
+    mount = scene.camera
+    assert mount is not None
+    assert (mount.robot, mount.body, mount.name) == (0, "BasePlate", "camera")
+    assert mount.focal_length == 30
+    assert mount.decimation == 4 and isinstance(mount.decimation, int)
+    camera_shell = _agv(scene).shells[0]
+    np.testing.assert_allclose(mount.pose.position, camera_shell.pose.position, atol=1e-15)
+    np.testing.assert_allclose(rotation(mount.pose), rotation(camera_shell.pose), atol=1e-15)
+    # At the start: eye 0.05 m ahead of and 0.1 m above the plate centre, looking along +y
+    # and 30 degrees down (spec §6.6).
+    eye = camera_start_pose(scene)
+    np.testing.assert_allclose(eye.position, (-0.72608, -0.34892, 0.1165), atol=1e-5)
+    r = rotation(eye)
+    s = math.sqrt(3) / 2
+    np.testing.assert_allclose(r @ Z, (0, s, -0.5), atol=1e-12)  # forward
+    np.testing.assert_allclose(r @ Y, (0, 0.5, s), atol=1e-12)  # image up
+    np.testing.assert_allclose(r @ -X, (1, 0, 0), atol=1e-12)  # image right
 
 
-def test_agv_sensors() -> None:
-    agv, c = robot_file(scene_contents().robots[0])
-    sensors = agv.find("sensors")
-    assert _ids(sensors) == [
+def test_agv_joints(scene: scenes.Scene) -> None:
+    agv = _agv(scene)
+    assert [j.name for j in agv.joints] == ["LeftAxis", "RightAxis"]
+    assert agv.axes == (("LeftAxis", 0), ("RightAxis", 0))
+    plate = agv.main_body
+    drive = Drive(
+        motor=Motor(ri=6.1, li=3.4e-3, ki=0.2585, vmax=8.2, imax=3.0, active=True),
+        gear_ratio=1.0,
+        encoder_ppr=360,
+        encoder_mean=0.0,
+        encoder_stdev=0.0,
+        controller=Controller(
+            mode="pidspeed", kp=1.0, ki=0.0, kd=0.0, kf=0.05, period=0.010, active=False
+        ),
+        friction_bv=0.0012,
+        friction_fc=0.0169,
+        spring_k=0.0,
+        spring_zero=0.0,
+    )
+    for joint, wheel in zip(agv.joints, ("WheelLeft", "WheelRight"), strict=True):
+        assert joint.type == "Hinge"
+        assert (joint.body1, joint.body2) == (wheel, "BasePlate")
+        assert (joint.limits, joint.drive2) == (None, None)
+        assert joint.drive == drive
+        # Anchor (0, 0, 0.0325) and axis (0, 1, 0) in the robot file, placed with the robot.
+        anchor = in_body_frame(plate.pose, joint.anchor) + agv.origin
+        np.testing.assert_allclose(anchor, (0, 0, 0.0325), atol=1e-12)
+        np.testing.assert_allclose(joint.anchor, (-0.72608, -0.39892, 0.0325), atol=1e-5)
+        np.testing.assert_allclose(joint.axis, (-1, 0, 0), atol=1e-12)
+
+
+def test_agv_sensors(scene: scenes.Scene) -> None:
+    agv = _agv(scene)
+    assert [(s.kind, s.name) for s in agv.sensors] == [
         *[("floorline", f"Line{k}") for k in range(5)],
         ("solenoid", "solenoid1"),
         ("IRSharp", "MicroSwitch"),
     ]
-    for k, line in enumerate(sensors[:5]):
-        np.testing.assert_allclose(vector(line, "pos", c), (0.07, (2 - k) * 0.016, 0.01))
-        np.testing.assert_allclose(vector(line, "rot_deg", c), (0, 120, 0))
-        assert value(line, "beam", "length", c) == 0.3
-        assert line.find("tag").get("value") == "black"
-    solenoid, switch = sensors[5:]
-    np.testing.assert_allclose(vector(solenoid, "pos", c), (0.08, 0, 0))
-    assert value(solenoid, "beam", "length", c) == 0.02
-    assert (value(solenoid, "force", "fmax", c), value(solenoid, "force", "k2", c)) == (10, 0.5)
-    np.testing.assert_allclose(vector(switch, "pos", c), (0.08, -0.0165, 0.007))
-    assert value(switch, "beam", "length", c) == 0.01
+    assert {s.body for s in agv.sensors} == {"BasePlate"}
+    assert not any(s.absolute_coords for s in agv.sensors)
+    # Sensor poses are relative to the re-centred body origin (spec §2.6).
+    for k, line in enumerate(agv.sensors[:5]):
+        np.testing.assert_allclose(line.pose.position, (0.07, (2 - k) * 0.016, 0.01))
+        np.testing.assert_allclose(rotation(line.pose), rot_y(120 * DEG), atol=1e-12)
+        # Rays along local +x: down and 30 degrees back.
+        np.testing.assert_allclose(rotation(line.pose) @ X, (-0.5, 0, -math.sqrt(3) / 2))
+        assert line.beam.length == 0.3
+        assert (line.beam.initial_width, line.beam.final_width) == (0.006, 0.006)
+        assert line.tags == ("black",)
+    solenoid, switch = agv.sensors[5:]
+    np.testing.assert_allclose(solenoid.pose.position, (0.08, 0, 0))
+    np.testing.assert_allclose(rotation(solenoid.pose), np.eye(3), atol=1e-12)
+    assert solenoid.beam.length == 0.02
+    assert (solenoid.force[0], solenoid.force[2]) == (10, 0.5)  # fmax, k2
+    np.testing.assert_allclose(switch.pose.position, (0.08, -0.0165, 0.007))
+    np.testing.assert_allclose(rotation(switch.pose), np.eye(3), atol=1e-12)
+    assert switch.beam.length == 0.01
 
 
-def test_part_geometry() -> None:
-    part, c = robot_file(scene_contents().robots[1])
-    (body,) = part.find("solids")
-    np.testing.assert_allclose(vector(body, "size", c), (0.09, 0.06, 0.06))
-    np.testing.assert_allclose(vector(body, "pos", c), (0, 0, 0.035))
-    assert value(body, "mass", "value", c) == 0.2
-    shells = part.find("shells")
-    assert [tag for tag, _ in _ids(shells)] == ["sphere"] * 4 + ["cuboid"] * 2
-    feet = {tuple(np.round(vector(f, "pos", c), 9)) for f in shells[:4]}
-    assert feet == {(sx * 0.04, sy * 0.025, -0.03) for sx in (-1, 1) for sy in (-1, 1)}
-    assert all(value(f, "radius", "value", c) == 0.005 for f in shells[:4])
-    plate, tag = shells[4:]
-    assert plate.find("ID").get("value") == "Plate"
-    assert value(plate, "mass", "value", c) == 0.01
-    assert plate.find("ferromagnetic") is not None
-    np.testing.assert_allclose(vector(plate, "size", c), (0.08, 0.005, 0.023))
-    np.testing.assert_allclose(vector(plate, "pos", c), (0, -0.03, -0.015))
-    assert tag.find("ID").get("value") == "03"
-    assert tag.find("rfidtag") is not None and tag.find("mass") is None
-    np.testing.assert_allclose(vector(tag, "size", c), (0.06, 0.005, 0.023))
-    np.testing.assert_allclose(vector(tag, "pos", c), (0, -0.03, 0.015))
+# The steel plate's 0.01 kg at (0, -0.03, -0.015) from the 0.2 kg box's centre.
+PART_COM_SHIFT = 0.01 * np.array([0.0, -0.03, -0.015]) / 0.21
+# Box centres at the start (spec §6.6); Part4 turns about its centre of mass.
+PART_CENTRES = {
+    "Part1": ((-0.690, 0.535, 0.0371), 0.0),
+    "Part2": ((-0.540, 0.535, 0.0371), 0.0),
+    "Part3": ((-0.400, 0.535, 0.0371), 0.0),
+    "Part4": ((-0.30393, -0.00143, 0.0371), math.pi / 2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PART_CENTRES))
+def test_part_geometry(scene: scenes.Scene, name: str) -> None:
+    part = scene.robot(name)
+    assert (part.file, part.joints, part.sensors, part.wheels) == ("part.xml", (), (), ())
+    (body,) = part.solids
+    assert (body.name, body.kind) == ("part_body", "cuboid")
+    assert body.shape.size == pytest.approx((0.09, 0.06, 0.06))
+    assert body.mass == 0.2
+    assert body.look.color == pytest.approx(rgba(0, 0, 80))
+    np.testing.assert_allclose(PART_COM_SHIFT, (0, -0.00143, -0.00071), atol=1e-5)
+    np.testing.assert_allclose(body.shape_offset, -PART_COM_SHIFT, atol=1e-12)
+    # Origin 0.035 m above the part's frame (before the shift).
+    np.testing.assert_allclose(part.origin, np.add((0, 0, 0.035), PART_COM_SHIFT), atol=1e-12)
+
+    shells = part.shells
+    assert [(s.name, s.shape.kind) for s in shells] == [
+        *[(f"foot_{k}", "sphere") for k in range(4)],
+        ("Plate", "cuboid"),
+        ("03", "cuboid"),
+    ]
+    assert {s.body for s in shells} == {"part_body"}
+    offset = body.shape_offset
+    feet, (plate, tag) = shells[:4], shells[4:]
+    # The feet and the plate were declared relative to the box centre and move with it when
+    # the plate re-centres the body.
+    feet_at = {tuple(np.round(np.subtract(f.pose.position, offset), 9)) for f in feet}
+    assert feet_at == {(sx * 0.04, sy * 0.025, -0.03) for sx in (-1, 1) for sy in (-1, 1)}
+    for foot in feet:
+        assert foot.shape.radius == pytest.approx(0.005)
+        assert foot.mass == 0
+        assert (foot.surface.mu, foot.surface.softness) == pytest.approx((0.01, 0.1))
+    assert plate.mass == pytest.approx(0.01)
+    assert plate.flags == frozenset({"ferromagnetic"})
+    assert plate.shape.size == pytest.approx((0.08, 0.005, 0.023))
+    np.testing.assert_allclose(np.subtract(plate.pose.position, offset), (0, -0.03, -0.015))
+    # The RFID tag comes after the massive plate, so its position is taken relative to the
+    # re-centred body origin (spec §2.3).
+    assert tag.mass == 0
+    assert tag.flags == frozenset({"rfidtag"})
+    assert tag.shape.size == pytest.approx((0.06, 0.005, 0.023))
+    np.testing.assert_allclose(tag.pose.position, (0, -0.03, 0.015))
+
+    centre, theta = PART_CENTRES[name]
+    r = rotation(body.pose)
+    np.testing.assert_allclose(r, rot_z(theta), atol=1e-12)
+    box_centre = np.asarray(body.pose.position) + r @ body.shape_offset
+    np.testing.assert_allclose(box_centre, centre, atol=1e-5)
+    assert scenes.start_pose(part).theta == pytest.approx(theta, abs=1e-12)
+    # The feet's lowest points are at the scene's pos z (part_pos_z = 0.0021).
+    lowest = [
+        (np.asarray(body.pose.position) + r @ np.asarray(f.pose.position))[2] - f.shape.radius
+        for f in feet
+    ]
+    np.testing.assert_allclose(lowest, 0.0021, atol=1e-12)

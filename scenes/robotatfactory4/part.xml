@@ -28,7 +28,8 @@
     </cuboid>
   </solids>
 
-  <!-- Shell positions are in the body frame (origin at the box centre) -->
+  <!-- Shell positions are in the body frame: the box centre until the massive plate moves
+       the origin to the centre of mass; the tag after it counts from the new origin -->
   <shells>
     <sphere>
       <ID value='foot_0'/>

@@ -29,7 +29,7 @@
     <const name='machine_pos_x' value='0.695 / 2'/>
     <const name='machine_pos_y' value='0.075'/>
 
-    <!-- Parts start 0.1 mm above the field top -->
+    <!-- Parts start with their feet 1.1 mm above the field top (z = 0.001) -->
     <const name='part_pos_z' value='0.0021'/>
   </defines>
 
