@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from scenes.model import Pose2D, Pose3D, Robot, Scene
@@ -31,10 +33,7 @@ def set_robot_pos(robot: Robot, x: float, y: float, z: float, theta: float) -> l
     to P0 + (x, y, z), where P0 is the main body's zero position in the robot file
     (`Robot.origin`). Units: m and rad, world frame.
     """
-    p0 = np.asarray(robot.origin)
-    rz = rot_z(theta)
-    t = np.array([x, y, z])
-    return [pose_from(rz @ r, rz @ (p - p0) + p0 + t) for r, p in _file_frame(robot)]
+    return _place(robot, _file_frame(robot), np.array([x, y, z]), theta)
 
 
 def poses_at(robot: Robot, pose: Pose2D) -> list[Pose3D]:
@@ -44,10 +43,19 @@ def poses_at(robot: Robot, pose: Pose2D) -> list[Pose3D]:
     This is SetRobotPos with the offset P0 taken out, so labels and renders agree.
     """
     frames = _file_frame(robot)
-    main_rot = frames[0][0]
-    theta = pose.theta - heading(pose_from(main_rot, (0.0, 0.0, 0.0)))
+    main_x_axis = frames[0][0][:, 0]
+    theta = pose.theta - math.atan2(main_x_axis[1], main_x_axis[0])
+    p0 = robot.origin
+    t = np.array([pose.x - p0[0], pose.y - p0[1], robot.placement[2]])
+    return _place(robot, frames, t, theta)
+
+
+def _place(
+    robot: Robot, frames: list[tuple[np.ndarray, np.ndarray]], t: np.ndarray, theta: float
+) -> list[Pose3D]:
     p0 = np.asarray(robot.origin)
-    return set_robot_pos(robot, pose.x - p0[0], pose.y - p0[1], robot.placement[2], theta)
+    rz = rot_z(theta)
+    return [pose_from(rz @ r, rz @ (p - p0) + p0 + t) for r, p in frames]
 
 
 def camera_start_pose(scene: Scene) -> Pose3D:

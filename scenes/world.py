@@ -90,6 +90,7 @@ class World:
         self._meshes = 0
         self._solids: dict[tuple[int, str], _SolidRef] = {}
         self._robot_bodies: list[list[int]] = []
+        self._com: dict[int, Pose3D] = {}
         self.client = pb.connect(pb.DIRECT)
         self._plugin: int | None = None
         try:
@@ -105,12 +106,27 @@ class World:
         # TinyRenderer puts pixel centres half a pixel off OpenGL's (measured: +0.5 px right,
         # -0.5 px down); shifting the frustum back makes renders match the pinhole model.
         shift = (-0.5, 0.5) if renderer == "tiny" else (0.0, 0.0)
-        self._projection = self.camera.projection_matrix(shift)
+        # Every light argument on every call: PyBullet keeps the last ones otherwise.
+        self.image_options = {
+            "projectionMatrix": self.camera.projection_matrix(shift),
+            "renderer": pb.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else pb.ER_TINY_RENDERER,
+            "lightDirection": self._light,
+            "lightColor": [1.0, 1.0, 1.0],
+            "lightDistance": 10.0,
+            "lightAmbientCoeff": _AMBIENT,
+            "lightDiffuseCoeff": 1.0,
+            "lightSpecularCoeff": 0.0,
+            "shadow": 1 if shadows else 0,
+            "physicsClientId": self.client,
+        }
+        k = self.camera
+        # Camera-frame ray components per column and row (image right = local -x, down = -y).
+        self._ray_right = (-(np.arange(k.width) - (k.width / 2 - 0.5)) / k.fx).astype(np.float32)
+        self._ray_down = (-(np.arange(k.height) - (k.height / 2 - 0.5)) / k.fy).astype(np.float32)
         # The floor plane's colour as TinyRenderer would light it (normal +z).
         lit = min(1.0, _AMBIENT + max(0.0, self._light[2]))
-        self._floor_rgb = np.clip(np.asarray(env.floor_color) * lit * 255, 0, 255).astype(np.uint8)
-        sky = _SKY_RGB if env.sky_dome else np.zeros(3)  # no sky dome: a plain background
-        self._sky_rgb = sky.astype(np.uint8)
+        self._floor_rgba = _packed(np.asarray(env.floor_color) * lit * 255)
+        self._sky_rgba = _packed(_SKY_RGB if env.sky_dome else np.zeros(3))  # else plain
 
     @classmethod
     def from_scene(cls, scene: Scene, **kwargs) -> World:
@@ -200,44 +216,31 @@ class World:
 
     def render_from(self, camera: Pose3D) -> np.ndarray:
         """Image seen from an arbitrary camera frame with the robot camera's intrinsics."""
-        renderer = pb.ER_BULLET_HARDWARE_OPENGL if self.renderer == "egl" else pb.ER_TINY_RENDERER
-        # Every light argument on every call: PyBullet keeps the last ones otherwise.
         _, _, rgba, _, seg = pb.getCameraImage(
             self.camera.width,
             self.camera.height,
             viewMatrix=view_matrix(camera),
-            projectionMatrix=self._projection,
-            renderer=renderer,
-            lightDirection=self._light,
-            lightColor=[1.0, 1.0, 1.0],
-            lightDistance=10.0,
-            lightAmbientCoeff=_AMBIENT,
-            lightDiffuseCoeff=1.0,
-            lightSpecularCoeff=0.0,
-            shadow=1 if self.shadows else 0,
-            physicsClientId=self.client,
+            **self.image_options,
         )
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.camera.height, self.camera.width, 4)
-        rgb = np.ascontiguousarray(rgba[:, :, :3])
-        empty = np.asarray(seg).reshape(self.camera.height, self.camera.width) < 0
+        h, w = self.camera.height, self.camera.width
+        rgba = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4))
+        empty = np.asarray(seg).reshape(h, w) < 0
         if empty.any():
-            self._fill_background(rgb, empty, camera)
-        return rgb
+            self._fill_background(rgba.view(np.uint32).reshape(h, w), empty, camera)
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)
 
-    def _fill_background(self, rgb: np.ndarray, empty: np.ndarray, camera: Pose3D) -> None:
-        """Paint SimTwo's floor plane and sky where no object was hit.
+    def _fill_background(self, pixels: np.ndarray, empty: np.ndarray, camera: Pose3D) -> None:
+        """Paint SimTwo's floor plane and sky where no object was hit (`empty`).
 
+        pixels: the RGBA image viewed as one uint32 per pixel (one store per pixel).
         Drawing the 24 m floor as geometry doubles TinyRenderer's fill cost; a pixel whose
         ray points downwards sees the (flat, uniformly lit) floor instead, else the sky.
         """
-        r = rotation(camera)
-        k = self.camera
-        right = -(np.arange(k.width) - (k.width / 2 - 0.5)) / k.fx  # camera-local x per column
-        down = -(np.arange(k.height) - (k.height / 2 - 0.5)) / k.fy  # camera-local y per row
-        ray_z = r[2, 0] * right[None, :] + r[2, 1] * down[:, None] + r[2, 2]
-        floor = empty & (ray_z < 0)
-        rgb[floor] = self._floor_rgb
-        rgb[empty & ~floor] = self._sky_rgb
+        r = rotation(camera).astype(np.float32)
+        ray_z = r[2, 0] * self._ray_right[None, :] + r[2, 1] * self._ray_down[:, None] + r[2, 2]
+        floor = ray_z < 0
+        pixels[empty & floor] = self._floor_rgba
+        pixels[empty & ~floor] = self._sky_rgba
 
     # --- building -----------------------------------------------------------------------
 
@@ -496,12 +499,21 @@ class World:
         return body
 
     def _inertial_offset(self, body: int) -> Pose3D:
-        info = pb.getDynamicsInfo(body, -1, physicsClientId=self.client)
-        return Pose3D(position=info[3], quaternion=info[4])
+        """The base's centre-of-mass frame in its link frame (fixed once the body exists)."""
+        if body not in self._com:
+            info = pb.getDynamicsInfo(body, -1, physicsClientId=self.client)
+            self._com[body] = Pose3D(position=info[3], quaternion=info[4])
+        return self._com[body]
 
     def start_pose(self, robot: int | None = None) -> Pose2D:
         """The start pose (GetRobotPos2D at t = 0) of a robot, the camera robot by default."""
         return start_pose(self.scene.robots[self.camera_robot if robot is None else robot])
+
+
+def _packed(rgb: np.ndarray) -> np.uint32:
+    """An RGB colour (0-255) as one opaque RGBA pixel in a uint32."""
+    pixel = np.array([*np.clip(np.round(rgb), 0, 255), 255], dtype=np.uint8)
+    return pixel.view(np.uint32)[0]
 
 
 def _inverse(pose: Pose3D) -> Pose3D:
