@@ -27,7 +27,9 @@ class CameraModel:
     focal_length: float
     width: int = SIMTWO_WIDTH
     height: int = SIMTWO_HEIGHT
-    near: float = 0.005
+    # SimTwo clips at 0.35 mm and 1e9 m; 2 cm keeps 1 mm marker plates in front of their
+    # walls in 16-bit depth buffers (EGL) and hides nothing the field's cameras see.
+    near: float = 0.02
     far: float = 50.0
 
     @property

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import pkgutil
 import tempfile
@@ -144,7 +145,8 @@ class World:
         if getattr(self, "client", -1) >= 0:
             try:
                 if self._plugin is not None:
-                    pb.unloadPlugin(self._plugin, physicsClientId=self.client)
+                    with quiet_stdout():
+                        pb.unloadPlugin(self._plugin, physicsClientId=self.client)
                 pb.disconnect(self.client)
             except pb.error:
                 pass
@@ -216,12 +218,14 @@ class World:
 
     def render_from(self, camera: Pose3D) -> np.ndarray:
         """Image seen from an arbitrary camera frame with the robot camera's intrinsics."""
-        _, _, rgba, _, seg = pb.getCameraImage(
-            self.camera.width,
-            self.camera.height,
-            viewMatrix=view_matrix(camera),
-            **self.image_options,
-        )
+        quiet = quiet_stdout() if self._plugin is not None else contextlib.nullcontext()
+        with quiet:  # the EGL plugin chatters on stdout
+            _, _, rgba, _, seg = pb.getCameraImage(
+                self.camera.width,
+                self.camera.height,
+                viewMatrix=view_matrix(camera),
+                **self.image_options,
+            )
         h, w = self.camera.height, self.camera.width
         rgba = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4))
         empty = np.asarray(seg).reshape(h, w) < 0
@@ -248,9 +252,10 @@ class World:
         egl = pkgutil.get_loader("eglRenderer")
         if egl is None:
             raise RuntimeError("renderer 'egl': PyBullet's eglRenderer plugin is not installed")
-        self._plugin = pb.loadPlugin(
-            egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
-        )
+        with quiet_stdout():  # the plugin reports its OpenGL driver on stdout
+            self._plugin = pb.loadPlugin(
+                egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
+            )
         if self._plugin < 0:
             raise RuntimeError("renderer 'egl': PyBullet could not load the EGL plugin")
 
@@ -391,9 +396,20 @@ class World:
         pb.createMultiBody(0, -1, vis, physicsClientId=self.client)
 
     def _solid_parts(self, robot: Robot | None, solid: Solid) -> list[_Part]:
+        """The solid's shape, its shells and the joint markers SimTwo draws on it."""
         parts = [_Part(solid.shape, Pose3D(position=solid.shape_offset), solid.look)]
-        if robot is not None:
-            parts += [_Part(s.shape, s.pose, s.look) for s in robot.shells if s.body == solid.name]
+        if robot is None:
+            return parts
+        parts += [_Part(s.shape, s.pose, s.look) for s in robot.shells if s.body == solid.name]
+        to_body = _inverse(solid.pose)
+        for j in robot.joints:
+            if j.body1 != solid.name or j.draw is None or j.draw[0] <= 0:
+                continue
+            radius, height, color = j.draw
+            # A cylinder along the joint axis at the anchor; drawn, never colliding.
+            marker = compose(to_body, pose_from(_frame_along(np.asarray(j.axis)), j.anchor))
+            shape = Shape(kind="cylinder", size=(2 * radius, 2 * radius, height))
+            parts.append(_Part(shape, marker, Look(color=color), collides=False))
         return parts
 
     def _body_mass(self, robot: Robot | None, solid: Solid) -> float:
@@ -514,6 +530,14 @@ def _packed(rgb: np.ndarray) -> np.uint32:
     """An RGB colour (0-255) as one opaque RGBA pixel in a uint32."""
     pixel = np.array([*np.clip(np.round(rgb), 0, 255), 255], dtype=np.uint8)
     return pixel.view(np.uint32)[0]
+
+
+def _frame_along(axis: np.ndarray) -> np.ndarray:
+    """A rotation whose local z axis is `axis` (a unit vector)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, axis)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(axis, x), axis])
 
 
 def _inverse(pose: Pose3D) -> Pose3D:

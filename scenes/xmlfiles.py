@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lxml import etree
@@ -100,3 +102,37 @@ def resolve_file(folder: Path, name: str) -> Path | None:
             return None
         current = current / real
     return current if current.is_file() else None
+
+
+@dataclass
+class SceneFiles:
+    """The files one scene load reads: found in its folder, hashed as they are read.
+
+    folder: the scene folder; digest: SHA-256 over every file read (names and bytes), the
+    scene's content hash.
+    """
+
+    folder: Path
+    digest: hashlib._Hash = field(default_factory=hashlib.sha256)
+
+    def name(self, path: Path) -> str:
+        """`path` relative to the scene folder, as warnings and errors show it."""
+        try:
+            return str(path.relative_to(self.folder))
+        except ValueError:
+            return str(path)
+
+    def resolve(self, name: str) -> Path | None:
+        """The file called `name` in the scene folder (case-insensitive), or None."""
+        return resolve_file(self.folder, name) if name.strip() else None
+
+    def add(self, path: Path, data: bytes | None = None) -> None:
+        """Add a file's name and bytes to the content hash."""
+        content = path.read_bytes() if data is None else data
+        self.digest.update(self.name(path).lower().encode() + b"\0" + content + b"\0")
+
+    def read(self, path: Path) -> etree._Element:
+        """Parse an included XML file (see `parse_xml`), adding it to the content hash."""
+        data = path.read_bytes()
+        self.add(path, data)
+        return parse_xml_bytes(data, self.name(path))

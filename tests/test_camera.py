@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -161,3 +162,38 @@ def test_scene_without_camera_cannot_render(simtwo_scenes) -> None:
 def test_unknown_renderer(pro2022: scenes.Scene) -> None:
     with pytest.raises(ValueError, match="choose 'tiny' or 'egl'"):
         scenes.World(pro2022, renderer="vulkan")
+
+
+def test_egl_renderer_agrees_with_the_camera_model(bundled: scenes.Scene) -> None:
+    # Without a GPU the EGL plugin falls back to Mesa's software OpenGL: slow, but the same path.
+    pose = scenes.Pose2D(-0.45, 0.25, math.pi / 2)
+    with scenes.World(bundled, renderer="egl") as world:
+        image = world.render(pose)
+        camera = world.camera_pose()
+    found = detect(image)
+    assert {50, 51, 52, 53} <= set(found)
+    for marker_id, corners in found.items():
+        projected, _ = world.camera.project(camera, np.array(bundled.marker(marker_id).corners))
+        assert np.abs(corners - projected).max() < 2.5, marker_id
+
+
+def test_joint_markers_are_drawn(simtwo_scenes) -> None:
+    # CartPole's joints set <draw radius='0.005' height='0.1'>: SimTwo shows a small cylinder.
+    scene = scenes.load(simtwo_scenes / "CartPole")
+    assert all(j.draw is not None and j.draw[0] > 0 for j in scene.robots[0].joints)
+    bare = dataclasses.replace(
+        scene,
+        robots=(
+            dataclasses.replace(
+                scene.robots[0],
+                joints=tuple(dataclasses.replace(j, draw=None) for j in scene.robots[0].joints),
+            ),
+            *scene.robots[1:],
+        ),
+    )
+    with scenes.World(scene) as a, scenes.World(bare) as b:
+        drawn, plain = a.render(), b.render()
+    differ = np.argwhere((drawn != plain).any(axis=2))
+    assert len(differ) > 0
+    # Only around the pivot, which the camera (at y = 2, looking along -y) sees at the centre.
+    assert np.abs(differ.mean(axis=0) - [240, 320]).max() < 60
