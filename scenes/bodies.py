@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import Any
 
 from lxml import etree
@@ -10,7 +11,7 @@ from lxml import etree
 from scenes.model import RGBA, Beam, Canvas, Look, MeshRef, Shape, Source, Surface, Texture
 from scenes.textures import read_texture
 from scenes.xmlfiles import SceneFiles
-from scenes.xmlvalues import Reader
+from scenes.xmlvalues import Reader, run_defines
 
 GREY: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)
 SOLID_TAGS = ("cuboid", "cylinder", "sphere", "belt", "propeller")
@@ -20,6 +21,27 @@ SENSOR_TAGS = frozenset({
 })  # fmt: skip
 _SOLID_FLAGS = ("nogravity", "metallic", "ferromagnetic", "rfidtag", "painting_target", "liquid")
 SHELL_FLAGS = ("metallic", "ferromagnetic", "rfidtag")
+
+
+def solid_elements(r: Reader, el: etree._Element) -> Iterator[tuple[etree._Element, str]]:
+    """The solids of a ``<solids>`` or ``<things>`` element, as (element, ID).
+
+    ``<defines>`` among them apply in document order; a solid without ``<ID value>`` is
+    skipped, as SimTwo does, with a warning.
+    """
+    for child in el:
+        if not isinstance(child.tag, str):
+            continue
+        if child.tag == "defines":
+            run_defines(r, child)
+        elif child.tag in SOLID_TAGS:
+            name = r.text(child, "ID", ("value",), "-1")
+            if name == "-1":
+                r.warn(
+                    child, "ignored", f"<{child.tag}> without <ID value> is skipped, as in SimTwo"
+                )
+            else:
+                yield child, name
 
 
 def texture(files: SceneFiles, r: Reader, el: etree._Element) -> Texture | None:

@@ -261,29 +261,17 @@ def _things_file(st: _Loading, reader: Reader, el: etree._Element) -> list[Solid
         return []
     path, root = got
     r = Reader(st.files.name(path), st.defines.copy(), st.warnings)
-    out: list[Solid] = []
-    for child in root:
-        if not isinstance(child.tag, str):
-            continue
-        if child.tag == "defines":
-            run_defines(r, child)
-            continue
-        if child.tag not in bodies.SOLID_TAGS:
-            continue
-        name = r.text(child, "ID", ("value",), "-1")
-        if name == "-1":
-            r.warn(child, "ignored", f"<{child.tag}> without <ID value> is skipped, as in SimTwo")
-            continue
-        out.append(
-            Solid(
-                name=name,
-                kind=child.tag,
-                shape=bodies.shape(r, child, child.tag, shell=False),
-                pose=pose_from(rot_xyz(*r.rot(child)), r.vec(child, "pos")),
-                **bodies.solid_props(st.files, r, child),
-            )
+    # Things are free bodies in world coordinates (no group or robot transform).
+    return [
+        Solid(
+            name=name,
+            kind=child.tag,
+            shape=bodies.shape(r, child, child.tag, shell=False),
+            pose=pose_from(rot_xyz(*r.rot(child)), r.vec(child, "pos")),
+            **bodies.solid_props(st.files, r, child),
         )
-    return out
+        for child, name in bodies.solid_elements(r, root)
+    ]
 
 
 def _track_file(st: _Loading, reader: Reader, el: etree._Element) -> list[TrackShape]:

@@ -130,18 +130,7 @@ def read_robot(
 
 def _solids(b: _RobotBuild, el: etree._Element) -> None:
     r = b.reader
-    for child in el:
-        if not isinstance(child.tag, str):
-            continue
-        if child.tag == "defines":
-            run_defines(r, child)
-            continue
-        if child.tag not in bodies.SOLID_TAGS:
-            continue
-        name = r.text(child, "ID", ("value",), "-1")
-        if name == "-1":
-            r.warn(child, "ignored", f"<{child.tag}> without <ID value> is skipped, as in SimTwo")
-            continue
+    for child, name in bodies.solid_elements(r, el):
         rotation = rot_xyz(*r.rot(child))
         center = np.array(r.vec(child, "pos"))
         parent = b.body(r.text(child, "solid", ("id",), ""))
