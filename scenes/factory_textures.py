@@ -34,6 +34,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from scenes.loader import BUNDLED_SCENE
+from scenes.markers import ARUCO_DICTIONARY
+from scenes.textures import texel_coords, texture_coords
+
 __all__ = [
     "FLOOR_MARKERS",
     "FLOOR_MARKER_SIDE_M",
@@ -62,10 +66,9 @@ __all__ = [
     "write_textures",
 ]
 
-SCENE_DIR = Path(__file__).resolve().parent / "robotatfactory4"
+SCENE_DIR = BUNDLED_SCENE
 """The bundled scene folder; textures are written here by default."""
 
-ARUCO_DICTIONARY_ID = cv2.aruco.DICT_5X5_1000
 MARKER_CELLS = 7
 """Cells across one marker: 5 data cells plus a one-cell black border on each side."""
 
@@ -181,7 +184,7 @@ def wall_marker_file_name(marker_id: int) -> str:
 
 def aruco_dictionary() -> cv2.aruco.Dictionary:
     """Return OpenCV's predefined ``DICT_5X5_1000``, the dictionary of every field marker."""
-    return cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY_ID)
+    return cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY)
 
 
 def marker_cells(marker_id: int) -> np.ndarray:
@@ -206,8 +209,9 @@ def world_to_texture(x: float, y: float) -> tuple[float, float]:
         ``(column, row)`` as continuous OpenCV coordinates (pixel centres at integers), with the
         SimTwo object-linear mapping of the field cuboid (see the module docstring).
     """
-    n = FLOOR_TEXTURE_PX
-    return (FLOOR_TEXTURE_SCALE * y + 0.5) * n - 0.5, (FLOOR_TEXTURE_SCALE * x + 0.5) * n - 0.5
+    s, t = texture_coords(x, y, FLOOR_TEXTURE_SCALE)
+    column, row = texel_coords(s, t, FLOOR_TEXTURE_PX, FLOOR_TEXTURE_PX)
+    return float(column), float(row)
 
 
 def texture_to_world(column: float, row: float) -> tuple[float, float]:

@@ -43,6 +43,13 @@ def texture_coords(x: np.ndarray, y: np.ndarray, scale: float) -> tuple[np.ndarr
     return scale * np.asarray(y) + 0.5, 0.5 - scale * np.asarray(x)
 
 
+def texel_coords(
+    s: np.ndarray | float, t: np.ndarray | float, width: int, height: int
+) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """Image coordinates (column, row; OpenCV convention, row 0 = top) of texture (s, t)."""
+    return s * width - 0.5, (1.0 - t) * height - 0.5
+
+
 def sample_grid(image: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Bilinear samples of `image` on the grid of texture coordinates s (columns) × t (rows).
 
@@ -50,8 +57,9 @@ def sample_grid(image: np.ndarray, s: np.ndarray, t: np.ndarray) -> np.ndarray:
     outside [0, 1] (GL repeat).
     """
     h, w = image.shape[:2]
-    u = np.mod(np.asarray(s, dtype=np.float64) * w - 0.5, w).astype(np.float32)
-    v = np.mod((1.0 - np.asarray(t, dtype=np.float64)) * h - 0.5, h).astype(np.float32)
+    u, v = texel_coords(np.asarray(s, dtype=np.float64), np.asarray(t, dtype=np.float64), w, h)
+    u = np.mod(u, w).astype(np.float32)
+    v = np.mod(v, h).astype(np.float32)
     map_u = np.broadcast_to(u[None, :], (len(v), len(u))).copy()
     map_v = np.broadcast_to(v[:, None], (len(v), len(u))).copy()
     return cv2.remap(image, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
