@@ -128,6 +128,10 @@ class World:
         lit = min(1.0, _AMBIENT + max(0.0, self._light[2]))
         self._floor_rgba = _packed(np.asarray(env.floor_color) * lit * 255)
         self._sky_rgba = _packed(_SKY_RGB if env.sky_dome else np.zeros(3))  # else plain
+        if renderer == "egl":
+            # The EGL plugin lights its first two frames differently: use them up.
+            for _ in range(2):
+                self.render_from(Pose3D())
 
     @classmethod
     def from_scene(cls, scene: Scene, **kwargs) -> World:

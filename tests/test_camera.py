@@ -170,6 +170,8 @@ def test_egl_renderer_agrees_with_the_camera_model(bundled: scenes.Scene) -> Non
     with scenes.World(bundled, renderer="egl") as world:
         image = world.render(pose)
         camera = world.camera_pose()
+        world.render(scenes.Pose2D(0.3, -0.2, 1.0))
+        assert np.array_equal(world.render(pose), image)  # deterministic from the first frame
     found = detect(image)
     assert {50, 51, 52, 53} <= set(found)
     for marker_id, corners in found.items():
