@@ -164,9 +164,13 @@ def describe(scene: Scene) -> dict[str, Any]:
 
 def _print_text(d: dict[str, Any]) -> None:
     print(f"scene {d['folder']}")
-    print(
-        f"  {len(d['obstacles'])} obstacles, {len(d['things'])} things, {d['tracks']} track shapes"
-    )
+    print(f"{len(d['obstacles'])} obstacles, {len(d['things'])} things, {d['tracks']} track shapes")
+    for o in d["obstacles"]:
+        size = " × ".join(f"{v:g}" for v in o["size"])
+        texture = f", texture {o['texture']}" if o["texture"] else ""
+        print(f"  obstacle {o['name']}: {o['shape']} {size} m at {o['pose']['position']}{texture}")
+    for t in d["things"]:
+        print(f"  thing {t['name']}: {t['shape']}")
     for r in d["robots"]:
         pose = r.get("start_pose")
         where = ""

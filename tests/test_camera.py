@@ -199,3 +199,22 @@ def test_joint_markers_are_drawn(simtwo_scenes) -> None:
     assert len(differ) > 0
     # Only around the pivot, which the camera (at y = 2, looking along -y) sees at the centre.
     assert np.abs(differ.mean(axis=0) - [240, 320]).max() < 60
+
+
+def test_bundled_scene_renders_like_pro2022(pro2022_world, bundled_world) -> None:
+    # Same markers at the same image positions, wherever both scenes show a decodable one
+    # (not 62-65, which only the bundled scene shows un-mirrored).
+    common = 0
+    for x, y, heading in [*POSES, (-0.72608, -0.4, 90)]:
+        pose = scenes.Pose2D(x, y, math.radians(heading))
+        theirs = detect(pro2022_world.render(pose))
+        ours = detect(bundled_world.render(pose))
+        for marker_id in set(theirs) & set(ours):
+            centre_gap = np.linalg.norm(
+                theirs[marker_id].mean(axis=0) - ours[marker_id].mean(axis=0)
+            )
+            assert centre_gap < 1.5, (pose, marker_id)
+            common += 1
+        # What Pro2022 shows, the bundled scene shows too (give or take a marginal one).
+        assert len(set(theirs) - set(ours)) <= 1, (pose, set(theirs) - set(ours))
+    assert common >= 25
