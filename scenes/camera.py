@@ -74,21 +74,30 @@ class CameraModel:
             focal_length=self.focal_length, width=width, height=height, near=self.near, far=self.far
         )
 
-    def projection_matrix(self, shift_px: tuple[float, float] = (0.0, 0.0)) -> list[float]:
+    def projection_matrix(
+        self,
+        shift_px: tuple[float, float] = (0.0, 0.0),
+        window: tuple[int, int, int, int] | None = None,
+    ) -> list[float]:
         """OpenGL projection matrix (column-major, 16 floats) as PyBullet expects.
 
         shift_px moves the image content by (right, down) pixels, for rasterisers whose
-        pixel centres are not at half-integers.
+        pixel centres are not at half-integers. window = (column, row, width, height) of a
+        part of this camera's frame, in pixels: the matrix then renders just that part, at
+        the same pixel positions as the whole frame would.
         """
-        # aspect 4:3 whatever the output size: the frame is SimTwo's, resampled.
-        t = self.near * (SIMTWO_HEIGHT / 2) / self.focal_px
-        r = self.near * (SIMTWO_WIDTH / 2) / self.focal_px
+        u0, v0, w, h = window or (0, 0, self.width, self.height)
         n, f = self.near, self.far
-        sx = -2 * shift_px[0] / self.width
-        sy = 2 * shift_px[1] / self.height
+        # Frustum edges on the near plane (pixel edges at integers, continuous coordinates).
+        left = (u0 - self.width / 2) / self.fx * n
+        right = (u0 + w - self.width / 2) / self.fx * n
+        top = (self.height / 2 - v0) / self.fy * n
+        bottom = (self.height / 2 - v0 - h) / self.fy * n
+        sx = (right + left) / (right - left) - 2 * shift_px[0] / w
+        sy = (top + bottom) / (top - bottom) + 2 * shift_px[1] / h
         return [
-            n / r, 0.0, 0.0, 0.0,
-            0.0, n / t, 0.0, 0.0,
+            2 * n / (right - left), 0.0, 0.0, 0.0,
+            0.0, 2 * n / (top - bottom), 0.0, 0.0,
             sx, sy, -(f + n) / (f - n), -1.0,
             0.0, 0.0, -2 * f * n / (f - n), 0.0,
         ]  # fmt: skip

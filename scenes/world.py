@@ -106,10 +106,10 @@ class World:
         self._light = (light / np.linalg.norm(light)).tolist()
         # TinyRenderer puts pixel centres half a pixel off OpenGL's (measured: +0.5 px right,
         # -0.5 px down); shifting the frustum back makes renders match the pinhole model.
-        shift = (-0.5, 0.5) if renderer == "tiny" else (0.0, 0.0)
+        self._pixel_shift = (-0.5, 0.5) if renderer == "tiny" else (0.0, 0.0)
         # Every light argument on every call: PyBullet keeps the last ones otherwise.
         self.image_options = {
-            "projectionMatrix": self.camera.projection_matrix(shift),
+            "projectionMatrix": self.camera.projection_matrix(self._pixel_shift),
             "renderer": pb.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else pb.ER_TINY_RENDERER,
             "lightDirection": self._light,
             "lightColor": [1.0, 1.0, 1.0],
@@ -120,10 +120,7 @@ class World:
             "shadow": 1 if shadows else 0,
             "physicsClientId": self.client,
         }
-        k = self.camera
-        # Camera-frame ray components per column and row (image right = local -x, down = -y).
-        self._ray_right = (-(np.arange(k.width) - (k.width / 2 - 0.5)) / k.fx).astype(np.float32)
-        self._ray_down = (-(np.arange(k.height) - (k.height / 2 - 0.5)) / k.fy).astype(np.float32)
+        self._ray_cache: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         # The floor plane's colour as TinyRenderer would light it (normal +z).
         lit = min(1.0, _AMBIENT + max(0.0, self._light[2]))
         self._floor_rgba = _packed(np.asarray(env.floor_color) * lit * 255)
@@ -220,24 +217,58 @@ class World:
             self.set_robot_pose(self.camera_robot, pose)
         return self.render_from(self.camera_pose())
 
-    def render_from(self, camera: Pose3D) -> np.ndarray:
-        """Image seen from an arbitrary camera frame with the robot camera's intrinsics."""
+    def render_from(
+        self,
+        camera: Pose3D,
+        model: CameraModel | None = None,
+        window: tuple[int, int, int, int] | None = None,
+    ) -> np.ndarray:
+        """Image seen from an arbitrary camera frame.
+
+        model: the intrinsics and size (default: the world's camera). window: (column, row,
+        width, height) of a part of that frame to render alone, pixels; the part's pixels
+        are those the whole frame would have there.
+        Returns: RGB uint8 array of shape (height, width, 3) of the frame or window.
+        """
+        model = model or self.camera
+        u0, v0, w, h = window or (0, 0, model.width, model.height)
+        options = self.image_options
+        if model is not self.camera or window is not None:
+            projection = model.projection_matrix(self._pixel_shift, window)
+            options = {**options, "projectionMatrix": projection}
         quiet = quiet_stdout() if self._plugin is not None else contextlib.nullcontext()
         with quiet:  # the EGL plugin chatters on stdout
-            _, _, rgba, _, seg = pb.getCameraImage(
-                self.camera.width,
-                self.camera.height,
-                viewMatrix=view_matrix(camera),
-                **self.image_options,
-            )
-        h, w = self.camera.height, self.camera.width
+            _, _, rgba, _, seg = pb.getCameraImage(w, h, viewMatrix=view_matrix(camera), **options)
         rgba = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4))
         empty = np.asarray(seg).reshape(h, w) < 0
         if empty.any():
-            self._fill_background(rgba.view(np.uint32).reshape(h, w), empty, camera)
+            right, down = self._rays(model)
+            self._fill_background(
+                rgba.view(np.uint32).reshape(h, w),
+                empty,
+                camera,
+                right[u0 : u0 + w],
+                down[v0 : v0 + h],
+            )
         return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)
 
-    def _fill_background(self, pixels: np.ndarray, empty: np.ndarray, camera: Pose3D) -> None:
+    def _rays(self, model: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+        """Camera-frame ray components per column and row (image right = local -x, down = -y)."""
+        key = (model.focal_length, model.width, model.height)
+        if key not in self._ray_cache:
+            right = -(np.arange(model.width) - (model.width / 2 - 0.5)) / model.fx
+            down = -(np.arange(model.height) - (model.height / 2 - 0.5)) / model.fy
+            self._ray_cache[key] = (right.astype(np.float32), down.astype(np.float32))
+        return self._ray_cache[key]
+
+    def _fill_background(
+        self,
+        pixels: np.ndarray,
+        empty: np.ndarray,
+        camera: Pose3D,
+        right: np.ndarray,
+        down: np.ndarray,
+    ) -> None:
         """Paint SimTwo's floor plane and sky where no object was hit (`empty`).
 
         pixels: the RGBA image viewed as one uint32 per pixel (one store per pixel).
@@ -245,7 +276,7 @@ class World:
         ray points downwards sees the (flat, uniformly lit) floor instead, else the sky.
         """
         r = rotation(camera).astype(np.float32)
-        ray_z = r[2, 0] * self._ray_right[None, :] + r[2, 1] * self._ray_down[:, None] + r[2, 2]
+        ray_z = r[2, 0] * right[None, :] + r[2, 1] * down[:, None] + r[2, 2]
         floor = ray_z < 0
         pixels[empty & floor] = self._floor_rgba
         pixels[empty & ~floor] = self._sky_rgba

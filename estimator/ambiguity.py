@@ -1,0 +1,113 @@
+"""Deciding which images are ambiguous: no ArUco marker decodable in SimTwo's 640×480 frame.
+
+The paper drops images in which OpenCV finds no marker, judged on SimTwo's frame. Rendering
+that frame for every pose costs about 6× the stored 224×168 image, so the judge works in
+three steps, each giving the flag the full frame would (docs/benchmarks.md measures it):
+
+1. a marker decoded in the stored (smaller) image decodes in the full frame too;
+2. otherwise, the scene's markers that could show (in front of the camera, facing it, in
+   the frame, not mirrored) are the only candidates; with none, the image is ambiguous;
+3. otherwise each candidate's patch of the full frame is rendered alone — pixel for pixel
+   what the full frame holds there — and given to the detector with its size limits scaled
+   to the full frame's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from scenes import CameraModel, Pose3D, Scene
+from scenes.markers import ARUCO_DICTIONARY
+from scenes.world import World
+
+SIMTWO_FRAME = (640, 480)
+_MARGIN_PX = 16  # beyond the adaptive threshold's 23 px window, so a patch thresholds alike
+_DEFAULTS = cv2.aruco.DetectorParameters()
+
+
+def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int]:
+    """Sorted IDs of the markers the detector decodes in a grey image."""
+    _, ids, _ = detector.detectMarkers(gray)
+    return [] if ids is None else sorted({int(i) for i in ids.ravel()})
+
+
+@dataclass
+class AmbiguityJudge:
+    """Decides, for renders of `world`, whether SimTwo's 640×480 frame shows a marker.
+
+    counts: how many images each step decided ("stored", "no-candidate", "patch", "none").
+    """
+
+    world: World
+    scene: Scene
+    frame: CameraModel = field(init=False)
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(
+        ("stored", "no-candidate", "patch", "none"), 0))  # fmt: skip
+
+    def __post_init__(self) -> None:
+        self.frame = self.world.camera.resized(*SIMTWO_FRAME)
+        self._markers = [m for m in self.scene.markers if not m.mirrored]
+        self._corners = np.array([m.corners for m in self._markers]).reshape(-1, 3)
+        self._centres = np.array([m.center for m in self._markers])
+        self._normals = np.array([m.normal for m in self._markers])
+        self._dictionary = cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY)
+
+    def ambiguous(self, camera: Pose3D, stored_ids: list[int]) -> bool:
+        """True when no marker decodes in the 640×480 frame seen from `camera`.
+
+        stored_ids: the IDs decoded in the stored image of the same view.
+        """
+        if stored_ids:
+            self.counts["stored"] += 1
+            return False
+        if (self.world.camera.width, self.world.camera.height) == SIMTWO_FRAME:
+            self.counts["none"] += 1
+            return True  # the stored image is the frame itself
+        windows = self.candidate_windows(camera)
+        if not windows:
+            self.counts["no-candidate"] += 1
+            return True
+        for window in windows:
+            patch = self.world.render_from(camera, self.frame, window)
+            if decoded_ids(cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY), self._detector(window)):
+                self.counts["patch"] += 1
+                return False
+        self.counts["none"] += 1
+        return True
+
+    def candidate_windows(self, camera: Pose3D) -> list[tuple[int, int, int, int]]:
+        """Patches (column, row, width, height) of the full frame around every marker that
+        could show, largest first."""
+        if not self._markers:
+            return []
+        px, in_front = self.frame.project(camera, self._corners)
+        px = px.reshape(-1, 4, 2)
+        in_front = in_front.reshape(-1, 4).all(axis=1)
+        facing = np.einsum("ij,ij->i", self._normals, np.asarray(camera.position) - self._centres)
+        w, h = SIMTWO_FRAME
+        out = []
+        for quad, front, face in zip(px, in_front, facing, strict=True):
+            if not front or face <= 0:
+                continue
+            lo, hi = quad.min(axis=0), quad.max(axis=0)
+            # A marker cut by the frame's edge cannot decode (OpenCV wants all four corners
+            # at least 3 px inside); 1 px of slack keeps this test on the safe side.
+            if lo[0] < -1 or lo[1] < -1 or hi[0] > w or hi[1] > h:
+                continue
+            u0, v0 = (max(0, int(np.floor(c)) - _MARGIN_PX) for c in lo)
+            u1 = min(w, int(np.ceil(hi[0])) + _MARGIN_PX + 1)
+            v1 = min(h, int(np.ceil(hi[1])) + _MARGIN_PX + 1)
+            out.append((u0, v0, u1 - u0, v1 - v0))
+        return sorted(out, key=lambda win: -win[2] * win[3])
+
+    def _detector(self, window: tuple[int, int, int, int]) -> cv2.aruco.ArucoDetector:
+        # OpenCV's perimeter limits are rates of the image's larger side: scale them so a
+        # patch accepts exactly the markers the whole frame would.
+        params = cv2.aruco.DetectorParameters()
+        scale = max(SIMTWO_FRAME) / max(window[2], window[3])
+        params.minMarkerPerimeterRate = _DEFAULTS.minMarkerPerimeterRate * scale
+        params.maxMarkerPerimeterRate = _DEFAULTS.maxMarkerPerimeterRate * scale
+        return cv2.aruco.ArucoDetector(self._dictionary, params)
