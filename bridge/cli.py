@@ -7,6 +7,8 @@ import logging
 import os
 import sys
 
+from estimator.cli import add_commands as add_estimator_commands
+from estimator.dataset import DatasetError
 from scenes import SceneError
 from scenes.cli import add_commands as add_scene_commands
 
@@ -21,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_scene_commands(sub)
+    add_estimator_commands(sub)
     return parser
 
 
@@ -33,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
-    except (SceneError, ValueError, RuntimeError) as e:
+    except (SceneError, DatasetError, ValueError, RuntimeError, OSError) as e:
         print(f"simtwo-bridge: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:

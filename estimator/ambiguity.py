@@ -36,16 +36,11 @@ def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int
 
 @dataclass
 class AmbiguityJudge:
-    """Decides, for renders of `world`, whether SimTwo's 640×480 frame shows a marker.
-
-    counts: how many images each step decided ("stored", "no-candidate", "patch", "none").
-    """
+    """Decides, for renders of `world`, whether SimTwo's 640×480 frame shows a marker."""
 
     world: World
     scene: Scene
     frame: CameraModel = field(init=False)
-    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(
-        ("stored", "no-candidate", "patch", "none"), 0))  # fmt: skip
 
     def __post_init__(self) -> None:
         self.frame = self.world.camera.resized(*SIMTWO_FRAME)
@@ -55,28 +50,24 @@ class AmbiguityJudge:
         self._normals = np.array([m.normal for m in self._markers])
         self._dictionary = cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY)
 
-    def ambiguous(self, camera: Pose3D, stored_ids: list[int]) -> bool:
-        """True when no marker decodes in the 640×480 frame seen from `camera`.
+    def decide(self, camera: Pose3D, stored_ids: list[int]) -> tuple[bool, str]:
+        """Whether no marker decodes in the 640×480 frame seen from `camera`, and which
+        step decided it: "stored", "no-candidate", "patch" or "frame".
 
         stored_ids: the IDs decoded in the stored image of the same view.
         """
         if stored_ids:
-            self.counts["stored"] += 1
-            return False
+            return False, "stored"
         if (self.world.camera.width, self.world.camera.height) == SIMTWO_FRAME:
-            self.counts["none"] += 1
-            return True  # the stored image is the frame itself
+            return True, "stored"  # the stored image is the frame itself
         windows = self.candidate_windows(camera)
         if not windows:
-            self.counts["no-candidate"] += 1
-            return True
+            return True, "no-candidate"
         for window in windows:
             patch = self.world.render_from(camera, self.frame, window)
             if decoded_ids(cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY), self._detector(window)):
-                self.counts["patch"] += 1
-                return False
-        self.counts["none"] += 1
-        return True
+                return False, "patch"
+        return True, "patch"
 
     def candidate_windows(self, camera: Pose3D) -> list[tuple[int, int, int, int]]:
         """Patches (column, row, width, height) of the full frame around every marker that

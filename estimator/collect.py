@@ -1,0 +1,325 @@
+"""Collecting a dataset: render every pose of a sampling spec, in parallel, resumably.
+
+Each worker process holds its own PyBullet world. A worker writes an image under a temporary
+name and renames it into place; the main process appends the image's manifest row once the
+image exists. So an interrupted run (Ctrl-C, SIGTERM, a killed process) leaves complete
+images and rows only; rerunning the same command drops images without a row, keeps the
+rest and renders what is missing. The finished manifest is sorted by pose index, so a
+resumed collection equals an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import importlib.metadata
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+from tqdm import tqdm
+
+import scenes
+from estimator.ambiguity import SIMTWO_FRAME, AmbiguityJudge, decoded_ids
+from estimator.dataset import (
+    FORMAT_VERSION,
+    IMAGES,
+    DatasetError,
+    ManifestAppender,
+    Row,
+    read_info,
+    read_manifest,
+    write_info,
+    write_manifest,
+)
+from estimator.freespace import FREE_SPACE_RULE, free_space
+from estimator.sampling import PoseJob, SamplingSpec, poses
+
+DEFAULT_SIZE = (224, 168)  # what the default estimator consumes: 4:3, like SimTwo's frame
+# Fields of dataset.json that must match for a rerun to resume the same collection.
+_IDENTITY = ("scene", "sampling", "image", "renderer")
+
+
+@dataclass(frozen=True)
+class CollectResult:
+    """What a collection did: images in the dataset, made by this run, ambiguous ones."""
+
+    folder: Path
+    images: int
+    rendered: int
+    ambiguous: int
+    seconds: float
+
+
+def collect(
+    scene_path: str | Path,
+    out: str | Path,
+    spec: SamplingSpec,
+    *,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    workers: int | None = None,
+    keep_ambiguous: bool = False,
+    renderer: str = "tiny",
+    progress: bool = True,
+) -> CollectResult:
+    """Collect (or resume collecting) the dataset of `spec` into `out`.
+
+    size: stored image (width, height) in pixels; workers: processes (default: the core
+    count). Raises DatasetError when `out` holds another collection or cannot be written.
+    """
+    start = time.perf_counter()
+    scene = scenes.load(scene_path)
+    if scene.camera is None:
+        raise DatasetError(f"{scene_path}: the scene has no robot camera to collect with")
+    robot = scene.camera.robot
+    space = free_space(scene, robot)
+    jobs = poses(spec, space)
+    if not jobs:
+        raise DatasetError(f"region {spec.region}: no spot there is free for the robot")
+    folder = _prepare(Path(out))
+    info = _info(scene, spec, size, renderer, space.radius, keep_ambiguous, len(jobs))
+    done = _recover(folder, info, jobs)
+    write_info(folder, info)
+    todo = [j for j in jobs if j.index not in done]
+    counts: Counter[str] = Counter()
+    bar = tqdm(total=len(jobs), initial=len(done), unit="img", disable=not progress,
+               desc=f"collect {folder.name}", smoothing=0.05)  # fmt: skip
+    appender = ManifestAppender(folder)
+    try:
+        with _terminate_on_sigterm():
+            for row, step in _run(todo, str(scene.folder), folder, size, renderer, workers):
+                appender.append(row)
+                done[row.index] = row
+                counts[step] += 1
+                bar.update()
+    finally:
+        appender.close()
+        bar.close()
+    rows = [done[j.index] for j in jobs]
+    write_manifest(folder, rows)
+    info["status"] = "complete"
+    info["updated"] = _now()
+    info["counts"] = {
+        "images": len(rows),
+        "ambiguous": sum(r.ambiguous for r in rows),
+        "spots": len({(r.ix, r.iy) for r in rows}) if not spec.random else len(rows),
+    }
+    info["ambiguity"]["decided_by_last_run"] = dict(counts)
+    write_info(folder, info)
+    return CollectResult(
+        folder=folder,
+        images=len(rows),
+        rendered=len(todo),
+        ambiguous=info["counts"]["ambiguous"],
+        seconds=time.perf_counter() - start,
+    )
+
+
+def _prepare(folder: Path) -> Path:
+    try:
+        (folder / IMAGES).mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise DatasetError(f"{folder}: cannot write the dataset there: {e.strerror or e}") from e
+    return folder
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("simtwo-bridge")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _info(
+    scene: scenes.Scene,
+    spec: SamplingSpec,
+    size: tuple[int, int],
+    renderer: str,
+    radius: float,
+    keep_ambiguous: bool,
+    poses_total: int,
+) -> dict[str, Any]:
+    camera = scenes.CameraModel(focal_length=scene.camera.focal_length).resized(*size)
+    return {
+        "format": FORMAT_VERSION,
+        "scene": {"path": str(scene.folder), "content_hash": scene.content_hash},
+        "sampling": spec.to_json(),
+        "image": {"width": size[0], "height": size[1], "format": "png"},
+        "renderer": renderer,
+        "camera": {
+            "robot": scene.robots[scene.camera.robot].name,
+            "focal_length": scene.camera.focal_length,
+            "K": camera.intrinsics().round(6).tolist(),
+            "simtwo_frame": list(SIMTWO_FRAME),
+        },
+        "free_space": {"rule": FREE_SPACE_RULE, "robot_radius_m": round(radius, 6)},
+        "ambiguity": {
+            "rule": "ambiguous = no DICT_5X5_1000 marker decoded by OpenCV's ArUco detector "
+            "(default parameters) in SimTwo's 640x480 frame of the pose, whatever the stored size",
+        },
+        "keep_ambiguous": keep_ambiguous,
+        "poses": poses_total,
+        "software": {"simtwo-bridge": _version(), "opencv": cv2.__version__},
+        "status": "incomplete",
+        "created": _now(),
+        "updated": _now(),
+    }
+
+
+def _identity(info: dict[str, Any], key: str) -> Any:
+    # The scene is the same scene wherever its folder is: compare its content only.
+    value = info.get(key)
+    return value.get("content_hash") if key == "scene" and isinstance(value, dict) else value
+
+
+def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[int, Row]:
+    """Check an existing collection is this one and keep what it finished."""
+    old = read_info(folder)
+    if old is not None:
+        for key in _IDENTITY:
+            if _identity(old, key) != _identity(info, key):
+                raise DatasetError(
+                    f"{folder}: holds another collection ({key} differs: {old.get(key)} "
+                    f"there, {info[key]} asked); choose another --out or remove it"
+                )
+        info["created"] = old.get("created", info["created"])
+    elif any(p.name != IMAGES for p in folder.iterdir()) or any((folder / IMAGES).iterdir()):
+        # Never clean up a folder we did not make.
+        raise DatasetError(f"{folder}: not empty and not a dataset; choose another --out")
+    wanted = {j.index: j for j in jobs}
+    done: dict[int, Row] = {}
+    for row in read_manifest(folder, tolerate_torn_end=True):
+        job = wanted.get(row.index)
+        if job is not None and job.file == row.file and (folder / row.file).is_file():
+            done[row.index] = row
+    # Images without a row (in flight when the run stopped) and temporary files go.
+    keep = {folder / r.file for r in done.values()}
+    for path in (folder / IMAGES).rglob("*"):
+        if path.is_file() and path not in keep:
+            path.unlink()
+    write_manifest(folder, sorted(done.values(), key=lambda r: r.index))
+    return done
+
+
+@contextlib.contextmanager
+def _terminate_on_sigterm() -> Iterator[None]:
+    """Turn SIGTERM (a batch scheduler stopping the job) into KeyboardInterrupt."""
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+# --- workers ------------------------------------------------------------------------------
+
+_STATE: dict[str, Any] = {}
+
+
+def _worker_init(scene_path: str, folder: str, size: tuple[int, int], renderer: str) -> None:
+    if multiprocessing.parent_process() is not None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C
+    scene = scenes.load(scene_path)
+    world = scenes.World(scene, width=size[0], height=size[1], renderer=renderer)
+    _STATE.update(
+        world=world,
+        judge=AmbiguityJudge(world, scene),
+        detector=scenes.aruco_detector(),
+        folder=Path(folder),
+    )
+
+
+def render_job(job: PoseJob) -> tuple[Row, str]:
+    """Render one pose in this worker's world, write its image, return its row."""
+    world: scenes.World = _STATE["world"]
+    world.set_robot_pose(world.camera_robot, scenes.Pose2D(job.x, job.y, job.theta))
+    camera = world.camera_pose()
+    image = world.render_from(camera)
+    ids = decoded_ids(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), _STATE["detector"])
+    ambiguous, step = _STATE["judge"].decide(camera, ids)
+    path = _STATE["folder"] / job.file
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    if not cv2.imwrite(str(tmp), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"cannot write {tmp}")
+    os.replace(tmp, path)  # the image exists whole or not at all
+    row = Row(job.index, job.file, job.x, job.y, job.theta, job.ix, job.iy, job.k,
+              tuple(ids), ambiguous)  # fmt: skip
+    return row, step
+
+
+def _run(
+    jobs: list[PoseJob],
+    scene_path: str,
+    folder: Path,
+    size: tuple[int, int],
+    renderer: str,
+    workers: int | None,
+) -> Iterable[tuple[Row, str]]:
+    if not jobs:
+        return
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    init_args = (scene_path, str(folder), size, renderer)
+    if workers == 1:
+        _worker_init(*init_args)
+        try:
+            yield from map(render_job, jobs)
+        finally:
+            _close_state()
+        return
+    ctx = multiprocessing.get_context("spawn")
+    pool = ctx.Pool(workers, initializer=_worker_init, initargs=init_args)
+    try:
+        yield from pool.imap_unordered(render_job, jobs, chunksize=4)
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
+def _close_state() -> None:
+    world = _STATE.pop("world", None)
+    if world is not None:
+        world.close()
+    _STATE.clear()
+
+
+def run_with_report(fn: Callable[[], CollectResult]) -> int:
+    """Run a collection for the command line: report, and exit 130 on an interruption."""
+    try:
+        result = fn()
+    except KeyboardInterrupt:
+        print("\ninterrupted: what is written is kept; rerun the same command to resume",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    rate = result.rendered / result.seconds if result.seconds > 0 else 0.0
+    print(
+        f"{result.folder}: {result.images} images ({result.ambiguous} ambiguous), "
+        f"{result.rendered} rendered now in {result.seconds:.1f} s ({rate:.1f} images/s)"
+    )
+    return 0
