@@ -1,0 +1,265 @@
+"""Dataset collection: counts, labels, ambiguity flags, free spots, resuming, shards, bad input."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+import scenes
+from bridge.cli import main
+from estimator.collect import collect
+from estimator.dataset import DatasetError, open_dataset, read_info, read_manifest
+from estimator.freespace import STEP_HEIGHT, free_space
+from estimator.sampling import make_spec
+from scenes.world import pb
+
+SIZE = (80, 60)
+
+
+@pytest.fixture(scope="module")
+def space(bundled: scenes.Scene):
+    return free_space(bundled, bundled.camera.robot)
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory, space) -> Path:
+    """5 × 5 spots × 4 headings around the field centre."""
+    out = tmp_path_factory.mktemp("small")
+    spec = make_spec(space, region=(-0.02, -0.02, 0.02, 0.02), grid=0.01, rotations=4)
+    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def edge(tmp_path_factory, space) -> Path:
+    """Spots near the field's +x end, where some headings see no marker at all."""
+    out = tmp_path_factory.mktemp("edge")
+    spec = make_spec(space, region=(0.62, -0.30, 0.66, -0.26), grid=0.04, rotations=12)
+    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=2, progress=False)
+    return out
+
+
+def _image(folder: Path, file: str) -> np.ndarray:
+    return cv2.cvtColor(cv2.imread(str(folder / file)), cv2.COLOR_BGR2RGB)
+
+
+def test_collects_every_spot_and_heading(small: Path) -> None:
+    ds = open_dataset(small)
+    assert len(ds.rows) == 5 * 5 * 4
+    assert [r.index for r in ds.rows] == list(range(100))
+    spots = {(r.ix, r.iy) for r in ds.rows}
+    assert spots == {(i, j) for i in range(5) for j in range(5)}
+    assert {r.x for r in ds.rows} == {-0.02, -0.01, 0.0, 0.01, 0.02}
+    assert sorted({r.theta for r in ds.rows}) == pytest.approx(
+        [-math.pi / 2, 0, math.pi / 2, math.pi]
+    )
+    assert ds.info["status"] == "complete" and ds.info["counts"]["images"] == 100
+    assert ds.info["image"] == {"width": 80, "height": 60, "format": "png"}
+    assert "free" in ds.info["free_space"]["rule"]
+    assert all(cv2.imread(str(small / r.file)).shape == (60, 80, 3) for r in ds.rows[:5])
+
+
+def test_labels_round_trip(small: Path, bundled: scenes.Scene) -> None:
+    rows = open_dataset(small).rows
+    with scenes.World(bundled, width=SIZE[0], height=SIZE[1]) as world:
+        for row in rows[::17]:
+            again = world.render(scenes.Pose2D(row.x, row.y, row.theta))
+            assert np.array_equal(again, _image(small, row.file)), row.file
+
+
+def test_ambiguity_agrees_with_the_full_frame(edge: Path, bundled: scenes.Scene) -> None:
+    rows = open_dataset(edge).rows
+    flagged = [r.ambiguous for r in rows]
+    assert any(flagged) and not all(flagged)  # the region shows both kinds
+    detector = scenes.aruco_detector()
+    with scenes.World(bundled, width=640, height=480) as world:
+        for row in rows:
+            frame = world.render(scenes.Pose2D(row.x, row.y, row.theta))
+            _, ids, _ = detector.detectMarkers(cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY))
+            assert row.ambiguous == (ids is None or len(ids) == 0), row.file
+    # The markers column lists what the stored image decodes.
+    for row in rows[:8]:
+        _, ids, _ = detector.detectMarkers(cv2.cvtColor(_image(edge, row.file), cv2.COLOR_RGB2GRAY))
+        assert row.markers == tuple(sorted({int(i) for i in ([] if ids is None else ids.ravel())}))
+
+
+def test_default_training_set_leaves_ambiguous_images_out(edge: Path) -> None:
+    ds = open_dataset(edge)
+    assert all(not r.ambiguous for r in ds.training_rows())
+    assert len(ds.training_rows(keep_ambiguous=True)) == len(ds.rows)
+    assert ds.info["counts"]["ambiguous"] == sum(r.ambiguous for r in ds.rows)
+
+
+def test_no_spot_is_inside_an_obstacle(tmp_path: Path, space, bundled: scenes.Scene) -> None:
+    spec = make_spec(space, random=150, seed=3)
+    out = tmp_path / "random"
+    collect(scenes.BUNDLED_SCENE, out, spec, size=(32, 24), workers=1, progress=False)
+    rows = open_dataset(out).rows
+    assert len(rows) == 150 and len({(r.x, r.y) for r in rows}) == 150
+    x0, y0, x1, y1 = space.bounds
+    with scenes.World(bundled, width=8, height=6) as world:
+        robot = world._robot_bodies[bundled.camera.robot][0]
+        others = [
+            b for b in range(pb.getNumBodies(physicsClientId=world.client))
+            if b not in world._robot_bodies[bundled.camera.robot]
+            and pb.getAABB(b, physicsClientId=world.client)[1][2] > STEP_HEIGHT
+        ]  # fmt: skip
+        for row in rows:
+            assert x0 + space.radius <= row.x <= x1 - space.radius
+            assert y0 + space.radius <= row.y <= y1 - space.radius
+            for turn in np.linspace(0, 2 * math.pi, 8, endpoint=False):
+                world.set_robot_pose(bundled.camera.robot, scenes.Pose2D(row.x, row.y, turn))
+                for other in others:
+                    hits = pb.getClosestPoints(robot, other, 0.0, physicsClientId=world.client)
+                    assert not hits, (row.file, turn, other)
+
+
+def _cli(out: Path, *extra: str) -> list[str]:
+    return [
+        "collect", "--region", "-0.02", "-0.02", "0.02", "0.02", "--grid", "0.01",
+        "--rotations", "8", "--width", "80", "--height", "60", "--quiet", "--out", str(out),
+        *extra,
+    ]  # fmt: skip
+
+
+def _same_dataset(a: Path, b: Path) -> None:
+    assert (a / "manifest.csv").read_bytes() == (b / "manifest.csv").read_bytes()
+    for row in read_manifest(a):
+        assert (a / row.file).read_bytes() == (b / row.file).read_bytes(), row.file
+    files_a = sorted(p.relative_to(a) for p in (a / "images").rglob("*") if p.is_file())
+    files_b = sorted(p.relative_to(b) for p in (b / "images").rglob("*") if p.is_file())
+    assert files_a == files_b
+
+
+def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path) -> None:
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert main(_cli(whole, "--workers", "1")) == 0
+    exe = [sys.executable, "-m", "bridge.cli", *_cli(killed, "--workers", "2")]
+    proc = subprocess.Popen(exe, start_new_session=True, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            manifest = killed / "manifest.csv"
+            if manifest.exists() and manifest.read_text().count("\n") > 40:
+                break
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert read_info(killed)["status"] == "incomplete"
+    assert len(read_manifest(killed, tolerate_torn_end=True)) < 200
+    assert main(_cli(killed, "--workers", "2")) == 0
+    _same_dataset(whole, killed)
+
+
+def test_torn_manifest_line_is_recovered(tmp_path: Path) -> None:
+    out = tmp_path / "torn"
+    assert main(_cli(out, "--workers", "1")) == 0
+    reference = (out / "manifest.csv").read_bytes()
+    lines = reference.splitlines(keepends=True)
+    (out / "manifest.csv").write_bytes(b"".join(lines[:50]) + lines[50][:20])
+    info = read_info(out)
+    info["status"] = "incomplete"
+    (out / "dataset.json").write_text(__import__("json").dumps(info))
+    assert main(_cli(out, "--workers", "1")) == 0
+    assert (out / "manifest.csv").read_bytes() == reference
+
+
+def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path) -> None:
+    whole = tmp_path / "whole"
+    assert main(_cli(whole, "--workers", "1")) == 0
+    parts = []
+    for k in (1, 2, 3):
+        part = tmp_path / f"part{k}"
+        assert main(_cli(part, "--workers", "1", "--shard", f"{k}/3")) == 0
+        parts.append(part)
+    indices = [{r.index for r in read_manifest(p)} for p in parts]
+    assert not (indices[0] & indices[1]) and not (indices[1] & indices[2])
+    assert not (indices[0] & indices[2])
+    merged = tmp_path / "merged"
+    assert main(["collect", "--merge", *map(str, parts), "--out", str(merged)]) == 0
+    _same_dataset(whole, merged)
+    assert read_info(merged)["counts"] == read_info(whole)["counts"]
+    # An incomplete set of shards is refused.
+    assert main(["collect", "--merge", *map(str, parts[:2]), "--out", str(tmp_path / "m2")]) == 2
+
+
+def test_rerunning_a_finished_collection_renders_nothing(small: Path, capsys) -> None:
+    spec = read_info(small)["sampling"]
+    args = [
+        "collect", "--region", *map(str, spec["region"]), "--grid", str(spec["grid"]),
+        "--rotations", str(spec["rotations"]), "--width", "80", "--height", "60",
+        "--quiet", "--out", str(small),
+    ]  # fmt: skip
+    assert main(args) == 0
+    assert "0 rendered now" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--region", "2", "2", "3", "3", "--grid", "0.01"], "lies outside the field"),
+        (["--region", "0.1", "0", "0", "0.1", "--grid", "0.01"], "expected X0 < X1"),
+        (["--region", "0", "0", "0.1", "0.1", "--grid", "0"], "expected a spacing > 0"),
+        (["--region", "0", "0", "0.1", "0.1", "--grid", "-0.01"], "expected a spacing > 0"),
+        (["--preset", "C7"], "invalid choice"),
+        (["--region", "0", "0", "0.1", "0.1"], "say what to collect"),
+        (["--random", "5", "--shard", "3/2"], "expected 1 <= K <= N"),
+    ],
+)
+def test_bad_requests(tmp_path: Path, capsys, args: list[str], message: str) -> None:
+    try:
+        code = main(["collect", "--out", str(tmp_path / "x"), "--quiet", *args])
+    except SystemExit as e:  # argparse's own errors
+        code = e.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_unwritable_output_directory(tmp_path: Path, capsys) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    assert main(_cli(blocker / "sub")) == 2
+    assert "cannot write the dataset there" in capsys.readouterr().err
+
+
+def test_dataset_made_by_another_scene_is_refused(tmp_path: Path, small: Path, capsys) -> None:
+    other = tmp_path / "other"
+    write = tmp_path / "scene"
+    write.mkdir()
+    text = (scenes.BUNDLED_SCENE / "scene.xml").read_text()
+    for f in scenes.BUNDLED_SCENE.iterdir():
+        if f.name != "scene.xml":
+            (write / f.name).symlink_to(f)
+    (write / "scene.xml").write_text(
+        text.replace("<rot_deg x='0' y='0' z='90'/>", "<rot_deg z='80'/>", 1)
+    )
+    assert main(_cli(other, "--workers", "1")) == 0
+    assert main([*_cli(other, "--workers", "1"), str(write)]) == 2
+    assert "holds another collection (scene differs" in capsys.readouterr().err
+    # Another sampling into the same folder is refused too.
+    assert main([*_cli(other, "--workers", "1")[:-2], "--rotations", "3", "--out", str(other)]) == 2
+    assert "sampling differs" in capsys.readouterr().err
+
+
+def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> None:
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("keep me")
+    assert main(_cli(folder)) == 2
+    assert "not empty and not a dataset" in capsys.readouterr().err
+    assert (folder / "notes.txt").read_text() == "keep me"
+
+
+def test_open_dataset_refuses_broken_ones(tmp_path: Path, small: Path) -> None:
+    with pytest.raises(DatasetError, match="no dataset.json"):
+        open_dataset(tmp_path)
