@@ -36,13 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
-    except (SceneError, DatasetError, ValueError, RuntimeError, OSError) as e:
-        print(f"simtwo-bridge: error: {e}", file=sys.stderr)
-        return 2
     except BrokenPipeError:
         # The reader (head, less) went away: not an error of ours.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except (SceneError, DatasetError, ValueError, RuntimeError, OSError) as e:
+        print(f"simtwo-bridge: error: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

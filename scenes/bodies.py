@@ -51,6 +51,8 @@ def texture(files: SceneFiles, r: Reader, el: etree._Element) -> Texture | None:
         return None
     name = r.text(el, "texture", ("name",), "")
     scale = r.reals(el, "texture", {"scale": 1.0})["scale"]
+    if not name:
+        return None  # SimTwo applies nothing
     path = files.resolve(name)
     if path is None:
         r.warn(tex, "missing-file", f"texture file {name!r} not found")

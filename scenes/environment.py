@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,6 +28,10 @@ def read_environment(folder: Path, warnings: list[SceneWarning]) -> Environment:
                 continue
             try:
                 numbers = tuple(float(c) for c in cells[1:4])
+                if not all(math.isfinite(v) for v in numbers):
+                    raise ValueError("not finite")
+                if cells[0] == "Light.Position" and not any(numbers):
+                    raise ValueError("the light cannot sit at the origin")
             except ValueError:
                 warnings.append(
                     SceneWarning(
@@ -57,6 +62,8 @@ def read_environment(folder: Path, warnings: list[SceneWarning]) -> Environment:
             try:
                 if key in keys:
                     raw = float(keys[key])
+                    if not math.isfinite(raw) or raw <= 0:
+                        raise ValueError("expected a positive number")
                     values[field_name] = int(raw) if unit is None else raw * unit
             except ValueError:
                 warnings.append(

@@ -26,7 +26,7 @@ from scenes.model import (
     TrackShape,
 )
 from scenes.robots import read_robot
-from scenes.transforms import pose_from, rot_xyz
+from scenes.transforms import pose_from, rot_ray, rot_xyz
 from scenes.xmlfiles import SceneFiles, parse_xml, parse_xml_bytes, resolve_file
 from scenes.xmlvalues import Reader, run_defines
 
@@ -295,6 +295,6 @@ def _sensors_file(st: _Loading, reader: Reader, el: etree._Element) -> list[Sens
         if child.tag == "defines":
             run_defines(r, child)
         elif child.tag in bodies.SENSOR_TAGS:
-            pose = pose_from(rot_xyz(*r.rot(child)), r.vec(child, "pos"))
+            pose = pose_from(rot_ray(*r.rot(child)), r.vec(child, "pos"))
             out.append(Sensor(body=None, pose=pose, **bodies.sensor_props(r, child)))
     return out

@@ -44,8 +44,8 @@ def find_markers(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> list[Marke
     found: list[Marker] = []
     for ob in obstacles:
         tex = ob.look.texture
-        if ob.shape.kind != "cuboid" or tex is None or tex.path is None:
-            continue
+        if ob.shape.kind != "cuboid" or tex is None or tex.path is None or tex.scale == 0:
+            continue  # (scale 0 paints one texel all over: no marker)
         image = read_texture(tex.path)
         if image is None:  # the loader has warned about it already
             continue

@@ -234,7 +234,7 @@ class Joint:
 
     body1, body2: solid names, None for the static world. anchor: world point (m) and
     axis / axis2: world unit vectors, at the start placement. limits: (min, max) in rad
-    (m for sliders); None when unlimited.
+    (m for sliders), ±inf for an open side; None when unlimited.
     """
 
     name: str
@@ -284,7 +284,8 @@ class Sensor:
     """A sensor or tool (kept as data). body: the solid it is on (None: a world sensor).
 
     pose: relative to the body's frame (or the world for world sensors and
-    `absolute_coords`); its rays point along local +x (SimTwo's ray rule, spec §2.6).
+    `absolute_coords`); its rays point along local +z, ODE's ray axis, with the rotation
+    SimTwo gives rays (Rx·Ry·Rz·Ry(90°), spec §2.6: all angles 0 point along the body's +x).
     """
 
     kind: str

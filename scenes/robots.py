@@ -28,12 +28,13 @@ from scenes.model import (
     Surface,
     Wheel,
 )
-from scenes.transforms import pose_from, rot_xyz, rot_y, rot_z
+from scenes.transforms import pose_from, rot_ray, rot_xyz, rot_y, rot_z
 from scenes.xmlfiles import SceneFiles
 from scenes.xmlvalues import Reader, run_defines
 
 _ROBOT_TAGS = {"kind", "defines", "solids", "wheels", "shells", "sensors", "tools", "articulations"}
 _SHELL_TAGS = ("cuboid", "cylinder", "sphere", "camera")
+_KINDS = ("omni3", "omni4", "wheelchair", "humanoid", "belt")
 _JOINT_TYPES = ("Hinge", "Slider", "Universal", "Fixed", "Ball")
 # <wheels> defaults differ from joints' (spec §2.4): controller Kp 0.5, Kf 0.5, 10 ms.
 _WHEEL_DRIVE = Drive(controller=Controller(kp=0.5, kf=0.5, period=0.010))
@@ -109,7 +110,8 @@ def read_robot(
         if el.tag not in _ROBOT_TAGS:
             r.warn(el, "unknown-tag", f"Tag <{el.tag}> not recognised")
         elif el.tag == "kind":
-            b.kind = (el.get("value") or "").strip().lower()
+            kind = (el.get("value") or "").strip().lower()
+            b.kind = kind if kind in _KINDS else b.kind  # SimTwo stores only these
         elif el.tag == "defines":
             run_defines(r, el)
         elif el.tag == "solids":
@@ -235,10 +237,8 @@ def _wheels(b: _RobotBuild, el: etree._Element) -> None:
         n = len(b.wheels)
         a = math.radians(cur.angle_deg)
         radius, d = cur.tyre["radius"], cur.tyre["centerdist"]
-        base = main.origin()
-        center = np.array(
-            [base[0] + d * math.cos(a), base[1] + d * math.sin(a), radius]
-        ) + np.asarray(cur.offset)
+        # In the robot file's frame, as SimTwo's CreateWheel places it.
+        center = np.array([d * math.cos(a), d * math.sin(a), radius]) + np.asarray(cur.offset)
         name = f"{cur.ident}{n}"
         source = Source(r.file, child.sourceline)
         props = {
@@ -335,7 +335,7 @@ def _sensors(b: _RobotBuild, el: etree._Element) -> None:
                 "sensor",
                 body_name,
                 np.array(r.vec(child, "pos")),
-                rot_xyz(*r.rot(child)),
+                rot_ray(*r.rot(child)),
                 bodies.sensor_props(r, child),
             )
         )
@@ -359,15 +359,21 @@ def _joint_record(**fields: Any) -> dict[str, Any]:
 def _articulations(b: _RobotBuild, el: etree._Element) -> None:
     r = b.reader
     drive = drive2 = Drive()
-    draw = None
+    draw: tuple[float, float, tuple[float, float, float, float]] = (
+        -1.0,
+        0.05,
+        (0.0, 0.0, 0x80 / 255, 1.0),  # SimTwo's: no marker, $800000 dark blue
+    )
     for child in el:
         if child.tag not in ("default", "joint"):
             continue
         cur, cur2 = _drive(r, child, drive), _drive(r, child, drive2, "2")
         cur_draw = draw
-        if r.has(child, "draw"):
-            d = r.reals(child, "draw", {"radius": -1.0, "height": 0.05})
-            colour = r.rgb24(r.first(child, "draw"), "rgb24", (0.0, 0.0, 0x80 / 255, 1.0))
+        if r.has(child, "draw"):  # updates what <default> set, attribute by attribute
+            d = r.reals(child, "draw", {"radius": draw[0], "height": draw[1]})
+            colour = draw[2]
+            for el_draw in r.children(child, "draw"):
+                colour = r.rgb24(el_draw, "rgb24", colour)
             cur_draw = (d["radius"], d["height"], colour)
         if child.tag == "default":
             drive, drive2, draw = cur, cur2, cur_draw
@@ -392,6 +398,8 @@ def _articulations(b: _RobotBuild, el: etree._Element) -> None:
                 break
         if len(ends) < 2:
             continue
+        if ends[0] is None:  # SimTwo always makes the named solid body 1, the world body 2
+            ends.reverse()
         frame = b.body(r.text(child, "solid", ("id",), ""))
         rot = frame.rotation if frame else np.eye(3)
         org = frame.origin() if frame else np.zeros(3)
@@ -434,10 +442,10 @@ def _limits(r: Reader, el: etree._Element, tag: str, linear: bool) -> tuple[floa
     if linear:
         return (v["Min"], v["Max"])
     lo, hi = math.radians(v["Min"]), math.radians(v["Max"])
-    # ODE treats a hinge limit beyond ±pi as no limit at all.
-    if lo < -math.pi and hi > math.pi:
-        return None
-    return (lo, hi)
+    # ODE ignores a hinge stop beyond ±pi: that side is unlimited.
+    lo = -math.inf if lo < -math.pi else lo
+    hi = math.inf if hi > math.pi else hi
+    return None if (lo, hi) == (-math.inf, math.inf) else (lo, hi)
 
 
 def _vec3(v: np.ndarray) -> tuple[float, float, float]:

@@ -11,6 +11,8 @@ from scenes.xmlvalues import Reader, run_defines
 
 Polygon = tuple[tuple[float, float], ...]
 _DEFAULT_COLOR: RGBA = (0x80 / 255, 0x80 / 255, 0x80 / 255, 1.0)
+_MAX_COPIES = 1000  # repeats of one shape
+_MAX_SEGMENTS = 720  # quads of one arc
 
 
 def read_track(r: Reader, root: etree._Element) -> list[TrackShape]:
@@ -43,7 +45,7 @@ def read_track(r: Reader, root: etree._Element) -> list[TrackShape]:
             c = r.reals(el, "center", {"x": 0.0, "y": 0.0, "z": 0.0})
             rad = r.reals(el, "radius", {"inner": 0.0, "outer": 1.0})
             ang = r.reals(el, "angle_deg", {"start": 0.0, "stop": 180.0, "step": 15.0})
-            base = _arc(c["x"], c["y"], rad["inner"], rad["outer"], ang)
+            base = _arc(r, el, c["x"], c["y"], rad["inner"], rad["outer"], ang)
             out.extend(_expanded(r, el, "arc", base, c["z"]))
     return out
 
@@ -81,11 +83,20 @@ def _rectangle(x: float, y: float, angle: float, size: dict[str, float]) -> tupl
 
 
 def _arc(
-    cx: float, cy: float, inner: float, outer: float, ang: dict[str, float]
+    r: Reader,
+    el: etree._Element,
+    cx: float,
+    cy: float,
+    inner: float,
+    outer: float,
+    ang: dict[str, float],
 ) -> tuple[Polygon, ...]:
     start, stop = math.radians(ang["start"]), math.radians(ang["stop"])
     step = math.radians(ang["step"]) if ang["step"] > 0 else math.radians(15.0)
     n = max(1, math.ceil(abs(stop - start) / step - 1e-9))
+    if n > _MAX_SEGMENTS:
+        r.warn(el, "limit", f"arc of {n} steps drawn with {_MAX_SEGMENTS}")
+        n = _MAX_SEGMENTS
     quads = []
     for i in range(n):
         a0 = start + (stop - start) * i / n
@@ -104,9 +115,13 @@ def _arc(
 def _expanded(
     r: Reader, el: etree._Element, kind: str, base: tuple[Polygon, ...], z: float
 ) -> list[TrackShape]:
-    rep = r.reals(el, "repeat", {"times": 1.0, "x_disp": 0.0, "y_disp": 0.0, "angle_disp": 0.0})
+    rep = r.reals(el, "repeat", {"x_disp": 0.0, "y_disp": 0.0, "angle_disp": 0.0})
+    times = r.integer(el, "repeat", "times", 1)  # a plain integer in SimTwo, not an expression
+    if times > _MAX_COPIES:
+        r.warn(el, "limit", f"<repeat times={times}> drawn {_MAX_COPIES} times only")
+        times = _MAX_COPIES
     copies: list[tuple[Polygon, ...]] = []
-    for i in range(max(1, round(rep["times"]))):
+    for i in range(max(1, times)):
         a = math.radians(rep["angle_disp"]) * i
         ca, sa = math.cos(a), math.sin(a)
         dx, dy = rep["x_disp"] * i, rep["y_disp"] * i

@@ -35,6 +35,15 @@ def rot_xyz(rx: float, ry: float, rz: float) -> np.ndarray:
     return rot_z(rz) @ rot_y(ry) @ rot_x(rx)
 
 
+def rot_ray(rx: float, ry: float, rz: float) -> np.ndarray:
+    """SimTwo's rotation of a ray sensor's ``rot_deg`` (radians): Rx·Ry·Rz·Ry(90°).
+
+    It maps ODE's ray axis (local +z) so that with all angles 0 the ray points along the
+    body's +x; note the order differs from solids' (spec §2.6).
+    """
+    return rot_x(rx) @ rot_y(ry) @ rot_z(rz) @ rot_y(math.pi / 2)
+
+
 def quat_from_matrix(m: np.ndarray) -> Quat:
     """Unit quaternion (x, y, z, w) of a rotation matrix, with w >= 0."""
     m = np.asarray(m, dtype=float)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
-import pkgutil
 import tempfile
 from collections import deque
 from dataclasses import dataclass
@@ -284,12 +284,12 @@ class World:
     # --- building -----------------------------------------------------------------------
 
     def _load_egl(self) -> None:
-        egl = pkgutil.get_loader("eglRenderer")
-        if egl is None:
+        egl = importlib.util.find_spec("eglRenderer")
+        if egl is None or egl.origin is None:
             raise RuntimeError("renderer 'egl': PyBullet's eglRenderer plugin is not installed")
         with quiet_stdout():  # the plugin reports its OpenGL driver on stdout
             self._plugin = pb.loadPlugin(
-                egl.get_filename(), "_eglRendererPlugin", physicsClientId=self.client
+                egl.origin, "_eglRendererPlugin", physicsClientId=self.client
             )
         if self._plugin < 0:
             raise RuntimeError("renderer 'egl': PyBullet could not load the EGL plugin")

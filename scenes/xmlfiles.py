@@ -50,6 +50,7 @@ def parse_xml(path: Path, display: str | None = None) -> etree._Element:
 
 def parse_xml_bytes(data: bytes, name: str) -> etree._Element:
     """Root element of XML bytes; see `parse_xml`. `name` is used in error messages."""
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte-order mark, as Notepad writes
     data = _COMMENT.sub(_blank, data)
     stripped = data.lstrip()
     # Count the lines removed so reported lines stay those of the file.
@@ -94,9 +95,12 @@ def resolve_file(folder: Path, name: str) -> Path | None:
             current = current.parent
             continue
         exact = current / part
-        if exact.exists():
-            current = exact
-            continue
+        try:
+            if exact.exists():
+                current = exact
+                continue
+        except OSError:  # a name the file system cannot even hold (too long, say)
+            return None
         real = _listing(current).get(part.lower())
         if real is None:
             return None

@@ -8,6 +8,7 @@ property's tag updates the attributes it carries, keeping the current value for 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -17,6 +18,7 @@ from scenes.errors import SceneWarning, WarningKind
 from scenes.expressions import Defines, ExpressionError
 from scenes.model import RGBA
 
+_INTEGER = re.compile(r"[+-]?[0-9]+")  # OmniXML's StrToInt: ASCII digits only
 _TRUE = {"1", "true"}
 _FALSE = {"0", "false"}
 
@@ -99,9 +101,9 @@ class Reader:
             got = child.get(attr)
             if got is None:
                 continue
-            try:
+            if _INTEGER.fullmatch(got.strip()):
                 value = int(got.strip())
-            except ValueError:
+            else:
                 self.warn(child, "expression", f"<{tag} {attr}={got!r}>: not an integer")
         return value
 
@@ -127,9 +129,9 @@ class Reader:
                 got = child.get(name)
                 if got is None:
                     continue
-                try:
+                if _INTEGER.fullmatch(got.strip()):
                     rgb[i] = int(got.strip())
-                except ValueError:
+                else:
                     self.warn(child, "expression", f"<color_rgb {name}={got!r}>: not an integer")
         a = self.reals(el, "transparency", {"alpha": a})["alpha"]
         return (rgb[0] / 255, rgb[1] / 255, rgb[2] / 255, a)

@@ -261,5 +261,5 @@ def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> N
 
 
 def test_open_dataset_refuses_broken_ones(tmp_path: Path, small: Path) -> None:
-    with pytest.raises(DatasetError, match="no dataset.json"):
+    with pytest.raises(DatasetError, match=r"no dataset\.json"):
         open_dataset(tmp_path)

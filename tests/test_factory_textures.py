@@ -22,7 +22,7 @@ import scenes
 from scenes import factory_textures as ft
 from scenes.model import Controller, Drive, Environment, Motor, Obstacle, Robot
 from scenes.placement import camera_start_pose
-from scenes.transforms import rot_x, rot_xyz, rot_y, rot_z, rotation
+from scenes.transforms import rot_ray, rot_x, rot_xyz, rot_y, rot_z, rotation
 
 SCENE = scenes.BUNDLED_SCENE
 XML_FILES = ("scene.xml", "field.xml", "agv.xml", "part.xml", "warehouse_in.xml",
@@ -656,19 +656,19 @@ def test_agv_sensors(scene: scenes.Scene) -> None:
     # Sensor poses are relative to the re-centred body origin (spec §2.6).
     for k, line in enumerate(agv.sensors[:5]):
         np.testing.assert_allclose(line.pose.position, (0.07, (2 - k) * 0.016, 0.01))
-        np.testing.assert_allclose(rotation(line.pose), rot_y(120 * DEG), atol=1e-12)
-        # Rays along local +x: down and 30 degrees back.
-        np.testing.assert_allclose(rotation(line.pose) @ X, (-0.5, 0, -math.sqrt(3) / 2))
+        np.testing.assert_allclose(rotation(line.pose), rot_ray(0, 120 * DEG, 0), atol=1e-12)
+        # Rays along the ray frame's +z: down and 30 degrees back (spec §2.6).
+        np.testing.assert_allclose(rotation(line.pose) @ Z, (-0.5, 0, -math.sqrt(3) / 2))
         assert line.beam.length == 0.3
         assert (line.beam.initial_width, line.beam.final_width) == (0.006, 0.006)
         assert line.tags == ("black",)
     solenoid, switch = agv.sensors[5:]
     np.testing.assert_allclose(solenoid.pose.position, (0.08, 0, 0))
-    np.testing.assert_allclose(rotation(solenoid.pose), np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(rotation(solenoid.pose) @ Z, X, atol=1e-12)  # rays along +x
     assert solenoid.beam.length == 0.02
     assert (solenoid.force[0], solenoid.force[2]) == (10, 0.5)  # fmax, k2
     np.testing.assert_allclose(switch.pose.position, (0.08, -0.0165, 0.007))
-    np.testing.assert_allclose(rotation(switch.pose), np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(rotation(switch.pose) @ Z, X, atol=1e-12)
     assert switch.beam.length == 0.01
 
 
