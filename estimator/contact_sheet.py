@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon, Rectangle
@@ -52,10 +53,11 @@ class Spot:
 
 @dataclass(frozen=True)
 class _SceneMap:
-    """What the map draws from the scene; None fields when the scene is unavailable."""
+    """What the map draws from the scene: free space (None when the scene is unavailable),
+    the names of the other robots (the parts), the markers and a note for the title."""
 
     space: FreeSpace | None
-    robots: frozenset[str]
+    others: frozenset[str]
     markers: tuple[scenes.Marker, ...]
     note: str
 
@@ -118,6 +120,8 @@ def contact_sheet(
     if samples < 1:  # checked before the dataset is read: the cheaper mistake first
         raise ValueError(f"samples {samples}: expected at least 1 image on the sheet")
     data = open_dataset(dataset)
+    if not data.rows:
+        raise DatasetError(f"{data.folder}: the dataset has no images to show")
     picked = pick_rows(data.rows, samples, seed)
     cols, grid_rows = _grid_shape(len(picked), _aspect(data.info))
     width = cols * _CELL_IN[0] + _MAP_IN
@@ -127,6 +131,9 @@ def contact_sheet(
     fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
     FigureCanvasAgg(fig)
     left, right = fig.subfigures(1, 2, width_ratios=[cols * _CELL_IN[0], _MAP_IN], wspace=0.02)
+    spare = height - 0.9 - grid_rows * _CELL_IN[1]
+    if spare > 0.1:  # a short grid stays at the top instead of spreading over the map's height
+        left = left.subfigures(2, 1, height_ratios=[grid_rows * _CELL_IN[1], spare])[0]
     _draw_samples(left, data.folder, picked, cols, grid_rows)
     _draw_map(right, data, _scene_map(data.info))
     fig.suptitle(_headline(data), fontsize=13)
@@ -159,8 +166,7 @@ def _headline(data: Dataset) -> str:
     image = data.info.get("image") or {}
     size = f"{image.get('width', '?')}×{image.get('height', '?')} px"
     return (
-        f"{data.folder.resolve().name}: {n} images, {ambiguous} ambiguous ({share:.1f} %), "
-        f"{size}"
+        f"{data.folder.resolve().name}: {n} images, {ambiguous} ambiguous ({share:.1f} %), {size}"
     )
 
 
@@ -172,9 +178,7 @@ def _read_rgb(path: Path) -> np.ndarray:
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def _draw_samples(
-    sub: SubFigure, folder: Path, rows: list[Row], cols: int, grid_rows: int
-) -> None:
+def _draw_samples(sub: SubFigure, folder: Path, rows: list[Row], cols: int, grid_rows: int) -> None:
     """The grid of sample images, each titled with its label; ambiguous ones framed red."""
     axes = sub.subplots(grid_rows, cols, squeeze=False)
     for ax in axes.flat:
@@ -223,30 +227,60 @@ def _draw_map(sub: SubFigure, data: Dataset, scene: _SceneMap) -> None:
     ax.set_xlabel("world x (m)")
     ax.set_ylabel("world y (m)")
     ax.grid(True, linewidth=0.3, alpha=0.5)
-    title = f"{len(spots)} spots"
+    title = f"{len(spots)} spots{_sampling_text(data.info)}"
     if scene.note:
         title += f" ({scene.note})"
     ax.set_title(title, fontsize=10)
-    ax.legend(handles=_legend_handles(scene), loc="upper left", bbox_to_anchor=(0, -0.08),
-              ncol=4, fontsize=8, frameon=False)  # fmt: skip
+    ax.legend(
+        handles=_legend_handles(scene),
+        loc="upper left",
+        bbox_to_anchor=(0, -0.08),
+        ncol=4,
+        fontsize=8,
+        frameon=False,
+    )
+
+
+def _sampling_text(info: dict[str, Any]) -> str:
+    """How the spots were sampled, for the map's title ("" when dataset.json does not say)."""
+    sampling = info.get("sampling") or {}
+    if sampling.get("random"):
+        return f", {sampling['random']} random poses"
+    if sampling.get("grid"):
+        turns = sampling.get("rotations", "?")
+        return f", grid {sampling['grid'] * 1000:g} mm × {turns} heading{'' if turns == 1 else 's'}"
+    return ""
 
 
 def _draw_floor(ax: Axes, scene: _SceneMap) -> None:
-    """Field outline, obstacles and other robots (parts) filled grey, markers as dots."""
+    """Field outline, obstacles and other robots (parts) filled grey, markers as small
+    symbols: hollow squares on the floor, triangles on walls."""
     space = scene.space
     assert space is not None
     if space.field is not None:
         ax.add_patch(Polygon(space.field, closed=True, fill=False, edgecolor="black", lw=1.2))
     for name, poly in space.blocks:
         # Other robots (the parts) get a darker grey so they stand out from the walls.
-        shade = "dimgrey" if name in scene.robots else "silver"
+        shade = "dimgrey" if name in scene.others else "silver"
         ax.add_patch(Polygon(poly, closed=True, facecolor=shade, edgecolor="grey", lw=0.5))
     floor = [m for m in scene.markers if m.normal[2] > _FLOOR_NZ]
     wall = [m for m in scene.markers if m.normal[2] <= _FLOOR_NZ]
-    for group, shape, colour in ((floor, "s", "tab:blue"), (wall, "^", "tab:orange")):
-        if group:
-            xy = np.array([m.center[:2] for m in group])
-            ax.scatter(xy[:, 0], xy[:, 1], s=14, marker=shape, color=colour, zorder=3)
+    # Floor markers hollow and black, so they cannot be taken for the coloured spots.
+    if floor:
+        xy = np.array([m.center[:2] for m in floor])
+        ax.scatter(
+            xy[:, 0],
+            xy[:, 1],
+            s=16,
+            marker="s",
+            facecolors="none",
+            edgecolors="black",
+            linewidths=0.8,
+            zorder=3,
+        )
+    if wall:
+        xy = np.array([m.center[:2] for m in wall])
+        ax.scatter(xy[:, 0], xy[:, 1], s=16, marker="^", color="tab:orange", zorder=3)
     x0, y0, x1, y1 = space.bounds
     margin = 0.04 * max(x1 - x0, y1 - y0)
     ax.set_xlim(x0 - margin, x1 + margin)
@@ -258,11 +292,21 @@ def _draw_region(ax: Axes, info: dict[str, Any]) -> None:
     region = (info.get("sampling") or {}).get("region")
     if region and len(region) == 4:
         x0, y0, x1, y1 = (float(v) for v in region)
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, linestyle="--",
-                               edgecolor="tab:green", lw=1, zorder=2))  # fmt: skip
+        ax.add_patch(
+            Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                fill=False,
+                linestyle="--",
+                edgecolor="tab:green",
+                lw=1,
+                zorder=2,
+            )
+        )
 
 
-def _draw_spots(ax: Axes, spots: list[Spot], info: dict[str, Any]):
+def _draw_spots(ax: Axes, spots: list[Spot], info: dict[str, Any]) -> PathCollection:
     """Spots as points coloured by their mean; all-ambiguous ones crossed in red.
 
     Returns the scatter, for the colorbar.
@@ -270,13 +314,28 @@ def _draw_spots(ax: Axes, spots: list[Spot], info: dict[str, Any]):
     xy = np.array([(s.x, s.y) for s in spots], dtype=float).reshape(-1, 2)
     means = np.array([s.mean_markers for s in spots], dtype=float)
     size = _spot_size(ax, spots, info)
-    points = ax.scatter(xy[:, 0], xy[:, 1], c=means, s=size, cmap="viridis",
-                        vmin=0, vmax=max(1.0, float(means.max(initial=0.0))),
-                        edgecolors="none", zorder=4)  # fmt: skip
+    points = ax.scatter(
+        xy[:, 0],
+        xy[:, 1],
+        c=means,
+        s=size,
+        cmap="viridis",
+        vmin=0,
+        vmax=max(1.0, float(means.max(initial=0.0))),
+        edgecolors="none",
+        zorder=4,
+    )
     bad = np.array([s.all_ambiguous for s in spots], dtype=bool)
     if bad.any():
-        ax.scatter(xy[bad, 0], xy[bad, 1], s=size * 1.6, marker="x", color=_AMBIGUOUS,
-                   linewidths=1.0, zorder=5)  # fmt: skip
+        ax.scatter(
+            xy[bad, 0],
+            xy[bad, 1],
+            s=size * 1.6,
+            marker="x",
+            color=_AMBIGUOUS,
+            linewidths=1.0,
+            zorder=5,
+        )
     return points
 
 
@@ -308,7 +367,15 @@ def _legend_handles(scene: _SceneMap) -> list[Any]:
             Patch(fill=False, edgecolor="black", label="field"),
             Patch(facecolor="silver", edgecolor="grey", label="obstacle"),
             Patch(facecolor="dimgrey", edgecolor="grey", label="other robot / part"),
-            Line2D([], [], marker="s", linestyle="", color="tab:blue", label="floor marker"),
+            Line2D(
+                [],
+                [],
+                marker="s",
+                linestyle="",
+                markerfacecolor="none",
+                markeredgecolor="black",
+                label="floor marker",
+            ),
             Line2D([], [], marker="^", linestyle="", color="tab:orange", label="wall marker"),
         ]
     return handles

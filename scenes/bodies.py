@@ -8,12 +8,11 @@ from typing import Any
 
 from lxml import etree
 
-from scenes.model import RGBA, Beam, Canvas, Look, MeshRef, Shape, Source, Surface, Texture
+from scenes.model import GREY, Beam, Canvas, Look, MeshRef, Shape, Source, Surface, Texture
 from scenes.textures import read_texture
 from scenes.xmlfiles import SceneFiles
 from scenes.xmlvalues import Reader, run_defines
 
-GREY: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)
 SOLID_TAGS = ("cuboid", "cylinder", "sphere", "belt", "propeller")
 SENSOR_TAGS = frozenset({
     "IR", "IRSharp", "capacitive", "inductive", "floorline", "ranger2d", "imu", "RFID",
@@ -75,10 +74,18 @@ def shape(r: Reader, el: etree._Element, kind: str, *, shell: bool) -> Shape:
     radius = size["radius"] if size["radius"] != 1.0 else radius_tag
     if kind == "cylinder":
         rad = size["x"] if shell or radius == 1.0 else radius
-        return Shape(kind="cylinder", size=(2 * rad, 2 * rad, size["z"]))
+        return checked(r, el, Shape(kind="cylinder", size=(2 * rad, 2 * rad, size["z"])))
     if kind == "sphere":
-        return Shape(kind="sphere", size=(2 * radius,) * 3)
-    return Shape(kind="cuboid", size=(size["x"], size["y"], size["z"]))
+        return checked(r, el, Shape(kind="sphere", size=(2 * radius,) * 3))
+    return checked(r, el, Shape(kind="cuboid", size=(size["x"], size["y"], size["z"])))
+
+
+def checked(r: Reader, el: etree._Element, shape: Shape) -> Shape:
+    """The shape, with a warning when it has no volume (it is then neither drawn nor
+    colliding in the PyBullet world; ODE would make a degenerate geom)."""
+    if min(shape.size) <= 0:
+        r.warn(el, "ignored", f"<{el.tag}> has size {shape.size}: not drawn, not colliding")
+    return shape
 
 
 def surface(r: Reader, el: etree._Element, mu: float = -1.0, mu2: float = -1.0) -> Surface:

@@ -14,6 +14,7 @@ from scenes.errors import SceneError, SceneWarning
 from scenes.expressions import Defines
 from scenes.markers import find_markers
 from scenes.model import (
+    GREY,
     CameraMount,
     Look,
     Obstacle,
@@ -237,6 +238,7 @@ def _obstacle(
         shape = Shape(kind="sphere", size=(2 * radius,) * 3)
     else:
         shape = Shape(kind="cuboid", size=(size["x"], size["y"], size["z"]))
+    shape = bodies.checked(r, el, shape)
     p_l = np.array(r.vec(el, "pos"))
     r_l = rot_xyz(*r.rot(el))
     local_name = r.text(el, "ID", ("name", "value"), "")
@@ -247,7 +249,7 @@ def _obstacle(
         shape=shape,
         # SimTwo composes group rotations in the reverse order: R_l·R_o (spec §1.3).
         pose=pose_from(r_l @ r_o, r_o @ p_l + p_o),
-        look=Look(color=r.color(el, bodies.GREY), texture=bodies.texture(st.files, r, el)),
+        look=Look(color=r.color(el, GREY), texture=bodies.texture(st.files, r, el)),
         surface=bodies.surface(r, el),
         canvas=bodies.canvas(r, el),
         group=group,

@@ -6,6 +6,7 @@ at the field centre, z up) unless a field says otherwise. Quaternions are (x, y,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -16,6 +17,7 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 RGBA = tuple[float, float, float, float]
 ShapeKind = Literal["cuboid", "cylinder", "sphere"]
+GREY: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)  # SimTwo's default colour_rgb
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,7 +80,7 @@ class Surface:
 class Look:
     """How a shape is drawn: diffuse colour (RGBA in [0, 1]) and an optional texture."""
 
-    color: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)
+    color: RGBA = GREY
     texture: Texture | None = None
 
 
@@ -205,7 +207,7 @@ class Controller:
     ki: float = 0.0
     kd: float = 0.0
     kf: float = 0.0
-    period: float = 10.0
+    period: float = 10.0  # SimTwo's joint default really is 10 s; XML files give 10 ms
     active: bool = False
 
 
@@ -275,7 +277,7 @@ class Beam:
     length: float = 0.8
     initial_width: float = 0.01
     final_width: float = 0.015
-    angle: float = 0.5235987755982988
+    angle: float = math.radians(30)
     rays: int = 9
 
 
@@ -298,7 +300,7 @@ class Sensor:
     period: float = 0.01
     noise: dict[str, float] | None = None
     force: tuple[float, float, float] = (1.0, 0.0, 1.0)  # fmax, k1, k2
-    color: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)
+    color: RGBA = GREY
     source: Source | None = None
 
 

@@ -13,6 +13,7 @@ from scenes import bodies
 from scenes.errors import SceneWarning
 from scenes.expressions import Defines
 from scenes.model import (
+    GREY,
     CameraMount,
     Controller,
     Drive,
@@ -301,7 +302,7 @@ def _shells(b: _RobotBuild, el: etree._Element) -> None:
             "name": r.text(child, "ID", ("value",), "Shell"),
             "shape": bodies.shape(r, child, kind, shell=True),
             "mass": mass,
-            "look": Look(color=r.color(child, bodies.GREY)),
+            "look": Look(color=r.color(child, GREY)),
             "surface": bodies.surface(r, child),
             "flags": bodies.flags(r, child, bodies.SHELL_FLAGS),
             "is_camera": child.tag == "camera",
@@ -311,7 +312,9 @@ def _shells(b: _RobotBuild, el: etree._Element) -> None:
             props["focal_length"] = r.reals(child, "focal", {"length": 50.0})["length"]
             props["decimation"] = r.integer(child, "frame", "decimation", 4)
         b.attached.append(_Attached("shell", body.name, position, rot_xyz(*r.rot(child)), props))
-        if mass > 0:
+        if mass > 0 and body.total_mass + mass <= 0:
+            r.warn(child, "ignored", f"shell mass {mass} on a body of mass {body.total_mass}")
+        elif mass > 0:
             # SimTwo re-centres the body on its new centre of mass; nothing moves visually.
             c = mass * position / (body.total_mass + mass)
             body.offset = body.offset + c

@@ -6,11 +6,11 @@ import math
 
 from lxml import etree
 
-from scenes.model import RGBA, Source, TrackShape
+from scenes.model import GREY, RGBA, Source, TrackShape
 from scenes.xmlvalues import Reader, run_defines
 
 Polygon = tuple[tuple[float, float], ...]
-_DEFAULT_COLOR: RGBA = (0x80 / 255, 0x80 / 255, 0x80 / 255, 1.0)
+_DEFAULT_COLOR: RGBA = GREY  # $808080
 _MAX_COPIES = 1000  # repeats of one shape
 _MAX_SEGMENTS = 720  # quads of one arc
 

@@ -90,7 +90,7 @@ class World:
         self._textures: dict[Path, int] = {}
         self._meshes = 0
         self._solids: dict[tuple[int, str], _SolidRef] = {}
-        self._robot_bodies: list[list[int]] = []
+        self._robot_bodies: list[list[int]] = []  # PyBullet bodies of each robot
         self._com: dict[int, Pose3D] = {}
         self.client = pb.connect(pb.DIRECT)
         self._plugin: int | None = None
@@ -98,6 +98,9 @@ class World:
             if renderer == "egl":
                 self._load_egl()
             self._build()
+        except pb.error as e:
+            self.close()
+            raise RuntimeError(f"PyBullet could not build scene {scene.folder}: {e}") from e
         except Exception:
             self.close()
             raise
@@ -125,15 +128,18 @@ class World:
         lit = min(1.0, _AMBIENT + max(0.0, self._light[2]))
         self._floor_rgba = _packed(np.asarray(env.floor_color) * lit * 255)
         self._sky_rgba = _packed(_SKY_RGB if env.sky_dome else np.zeros(3))  # else plain
-        if renderer == "egl":
-            # The EGL plugin lights its first two frames differently: use them up.
-            for _ in range(2):
-                self.render_from(Pose3D())
+        try:
+            if renderer == "egl":
+                # The EGL plugin lights its first two frames differently: use them up.
+                for _ in range(2):
+                    self.render_from(Pose3D())
+        except Exception:
+            self.close()
+            raise
 
-    @classmethod
-    def from_scene(cls, scene: Scene, **kwargs) -> World:
-        """Same as ``World(scene, **kwargs)``."""
-        return cls(scene, **kwargs)
+    def robot_bodies(self, robot: int) -> tuple[int, ...]:
+        """PyBullet body ids of robot `robot` (one multibody per group of joined solids)."""
+        return tuple(self._robot_bodies[robot])
 
     def __enter__(self) -> World:
         return self
@@ -302,6 +308,8 @@ class World:
         dot = pb.createVisualShape(pb.GEOM_SPHERE, radius=1e-6, physicsClientId=c)
         pb.createMultiBody(0, plane, dot, basePosition=(0.0, 0.0, -1e-3), physicsClientId=c)
         for ob in self.scene.obstacles:
+            if not _solid_size(ob.shape):
+                continue  # zero-size: nothing to draw or to collide with (the loader warned)
             part = _Part(ob.shape, Pose3D(), ob.look)
             body = pb.createMultiBody(
                 0,
@@ -317,7 +325,7 @@ class World:
         for i, robot in enumerate(self.scene.robots):
             self._robot_bodies.append(self._robot(i, robot) if robot.solids else [])
         for thing in self.scene.things:
-            self._free_solid(-1, thing, [])
+            self._free_solid(-1, thing)
 
     def _texture_id(self, texture: Texture | None) -> int | None:
         if texture is None or texture.path is None:
@@ -361,6 +369,8 @@ class World:
         return str(file)
 
     def _visual(self, parts: list[_Part]) -> int:
+        if not parts:
+            return -1
         kwargs: dict[str, list] = {
             "shapeTypes": [], "halfExtents": [], "radii": [], "lengths": [], "fileNames": [],
             "meshScales": [], "rgbaColors": [], "visualFramePositions": [],
@@ -433,9 +443,13 @@ class World:
     def _solid_parts(self, robot: Robot | None, solid: Solid) -> list[_Part]:
         """The solid's shape, its shells and the joint markers SimTwo draws on it."""
         parts = [_Part(solid.shape, Pose3D(position=solid.shape_offset), solid.look)]
-        if robot is None:
-            return parts
-        parts += [_Part(s.shape, s.pose, s.look) for s in robot.shells if s.body == solid.name]
+        if robot is not None:
+            parts += [_Part(s.shape, s.pose, s.look) for s in robot.shells if s.body == solid.name]
+            parts += self._joint_markers(robot, solid)
+        return [p for p in parts if _solid_size(p.shape)]  # the loader warned about the others
+
+    def _joint_markers(self, robot: Robot, solid: Solid) -> list[_Part]:
+        parts = []
         to_body = _inverse(solid.pose)
         for j in robot.joints:
             if j.body1 != solid.name or j.draw is None or j.draw[0] <= 0:
@@ -451,7 +465,7 @@ class World:
         extra = sum(s.mass for s in robot.shells if s.body == solid.name) if robot else 0.0
         return solid.mass + extra
 
-    def _free_solid(self, robot_index: int, solid: Solid, shells_of: list) -> int:
+    def _free_solid(self, robot_index: int, solid: Solid) -> int:
         robot = self.scene.robots[robot_index] if robot_index >= 0 else None
         parts = self._solid_parts(robot, solid)
         body = pb.createMultiBody(
@@ -480,7 +494,7 @@ class World:
             placed.update(name for name, _ in tree)
             placed.add(root.name)
             if not tree:
-                bodies.append(self._free_solid(index, root, []))
+                bodies.append(self._free_solid(index, root))
                 continue
             bodies.append(self._multibody(index, robot, root, tree, by_name))
         return bodies
@@ -565,6 +579,11 @@ def _packed(rgb: np.ndarray) -> np.uint32:
     """An RGB colour (0-255) as one opaque RGBA pixel in a uint32."""
     pixel = np.array([*np.clip(np.round(rgb), 0, 255), 255], dtype=np.uint8)
     return pixel.view(np.uint32)[0]
+
+
+def _solid_size(shape: Shape) -> bool:
+    """Whether a shape has volume (PyBullet refuses zero radii and extents)."""
+    return min(shape.size) > 0
 
 
 def _frame_along(axis: np.ndarray) -> np.ndarray:

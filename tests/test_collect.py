@@ -107,10 +107,10 @@ def test_no_spot_is_inside_an_obstacle(tmp_path: Path, space, bundled: scenes.Sc
     assert len(rows) == 150 and len({(r.x, r.y) for r in rows}) == 150
     x0, y0, x1, y1 = space.bounds
     with scenes.World(bundled, width=8, height=6) as world:
-        robot = world._robot_bodies[bundled.camera.robot][0]
+        [robot] = world.robot_bodies(bundled.camera.robot)
         others = [
             b for b in range(pb.getNumBodies(physicsClientId=world.client))
-            if b not in world._robot_bodies[bundled.camera.robot]
+            if b != robot
             and pb.getAABB(b, physicsClientId=world.client)[1][2] > STEP_HEIGHT
         ]  # fmt: skip
         for row in rows:
