@@ -10,7 +10,8 @@ OUT := out
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	# The CPU build of torch first: a bare `torch` requirement would pull a CUDA build.
+	# torch==2.13.0 first: these machines' package index holds it as a CPU build; a bare
+	# `torch` requirement would pull a CUDA build of several GB from PyPI.
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check torch==2.13.0
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)

@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from estimator.collect import DEFAULT_SIZE, collect, run_with_report
+from estimator.dataset import DEFAULT_SIZE
 from estimator.sampling import PRESETS, make_spec
 from scenes.loader import BUNDLED_SCENE
 
@@ -68,6 +68,9 @@ def _shard(text: str) -> tuple[int, int]:
 
 
 def _collect(args: argparse.Namespace) -> int:
+    # Imported here: `scene info` and --help need no PyBullet.
+    from estimator.collect import collect, run_with_report
+
     if args.merge:
         from estimator.shards import merge
 

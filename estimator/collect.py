@@ -30,6 +30,7 @@ from tqdm import tqdm
 import scenes
 from estimator.ambiguity import SIMTWO_FRAME, AmbiguityJudge, decoded_ids
 from estimator.dataset import (
+    DEFAULT_SIZE,
     FORMAT_VERSION,
     IMAGES,
     DatasetError,
@@ -43,7 +44,6 @@ from estimator.dataset import (
 from estimator.freespace import FREE_SPACE_RULE, free_space
 from estimator.sampling import PoseJob, SamplingSpec, poses
 
-DEFAULT_SIZE = (224, 168)  # what the default estimator consumes: 4:3, like SimTwo's frame
 # Fields of dataset.json that must match for a rerun to resume the same collection.
 _IDENTITY = ("scene", "sampling", "image", "renderer")
 

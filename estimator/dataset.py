@@ -21,6 +21,7 @@ INFO = "dataset.json"
 IMAGES = "images"
 FIELDS = ("index", "file", "x", "y", "theta", "ix", "iy", "k", "markers", "ambiguous")
 FORMAT_VERSION = 1
+DEFAULT_SIZE = (224, 168)  # stored images: what the default estimator consumes; 4:3 as SimTwo
 
 
 class DatasetError(Exception):

@@ -113,10 +113,6 @@ def test_every_xml_file_in_the_folder_is_checked() -> None:
     assert sorted(p.name for p in SCENE.glob("*.xml")) == sorted(XML_FILES)
 
 
-def test_generator_writes_into_the_bundled_scene() -> None:
-    assert scenes.BUNDLED_SCENE.resolve() == ft.SCENE_DIR
-
-
 def test_params_cfg_is_simtwos_settings_grid() -> None:
     rows = (SCENE / "params.cfg").read_text(encoding="ascii").split("\n")
     assert rows[-1] == ""

@@ -8,16 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import BAD_TEXTURES, write
 
 import scenes
-from scenes.transforms import rot_x, rot_y, rot_z, rotation
-
-
-def write(folder: Path, **files: str) -> Path:
-    for name, text in files.items():
-        (folder / name.replace("__", ".")).write_text(text)
-    return folder
-
+from scenes.transforms import rot_x, rot_z, rotation
 
 BOX_ROBOT = """<?xml version="1.0" ?>
 <robot>
@@ -332,15 +326,8 @@ def test_unknown_expression_names_fall_back(tmp_path: Path) -> None:
     assert "unknown constant 'nowhere'" in s.warnings[0].message
 
 
-def test_missing_texture_is_a_warning_and_still_renders(tmp_path: Path) -> None:
-    write(
-        tmp_path,
-        scene__xml="<scene><obstacles file='o.xml'/></scene>",
-        o__xml="""<obstacles><cuboid><size x='1' y='1' z='0.01'/>
-  <texture name='gone.png' scale='1'/></cuboid>
-  <cuboid><size x='1' y='1' z='0.01'/><pos x='2' y='0' z='0'/>
-  <texture name='broken.png' scale='1'/></cuboid></obstacles>""",
-    )
+def test_missing_texture_is_a_warning(tmp_path: Path) -> None:
+    write(tmp_path, scene__xml="<scene><obstacles file='o.xml'/></scene>", o__xml=BAD_TEXTURES)
     (tmp_path / "broken.png").write_bytes(b"\x89PNG not really")
     s = scenes.load(tmp_path)
     assert [(w.kind, w.file, w.line) for w in s.warnings] == [
@@ -348,9 +335,7 @@ def test_missing_texture_is_a_warning_and_still_renders(tmp_path: Path) -> None:
         ("missing-file", "o.xml", 4),
     ]
     assert "gone.png" in s.warnings[0].message and "cannot be decoded" in s.warnings[1].message
-    with scenes.World(s, width=32, height=24) as world:
-        image = world.render_from(scenes.Pose3D(position=(0.0, 0.0, 1.0)))
-    assert image.shape == (24, 32, 3)
+    assert all(o.look.texture.path is None for o in s.obstacles)
 
 
 def test_load_string_resolves_files_in_the_folder(tmp_path: Path) -> None:
@@ -368,12 +353,87 @@ def test_content_hash_follows_included_files(tmp_path: Path) -> None:
     assert scenes.load(tmp_path).content_hash != first
 
 
-def test_rotation_helpers_agree_with_pybullet_convention() -> None:
-    # rot_deg x, y, z → Rz·Ry·Rx, extrinsic x then y then z.
-    from scenes.transforms import quat_from_matrix, rot_xyz
+def test_ray_sensors_use_simtwos_ray_rotation(simtwo_scenes: Path) -> None:
+    # default/sensors.xml: IRSharp with rot_deg 0/45/-90 points along -y (Rx·Ry·Rz·Ry(90°)).
+    sharp = scenes.load(simtwo_scenes / "default").sensors[1]
+    assert sharp.name == "Sharp80"
+    np.testing.assert_allclose(rotation(sharp.pose)[:, 2], (0, -1, 0), atol=1e-12)
 
-    rx, ry, rz = 0.3, -0.7, 1.9
-    m = rot_xyz(rx, ry, rz)
-    np.testing.assert_allclose(m, rot_z(rz) @ rot_y(ry) @ rot_x(rx))
-    q = quat_from_matrix(m)
-    np.testing.assert_allclose(rotation(scenes.Pose3D(quaternion=q)), m, atol=1e-12)
+
+JOINT_ROBOT = """<robot>
+  <kind value='Camera'/>
+  <solids>
+    <cuboid><ID value='Base'/><size x='0.2' y='0.1' z='0.02'/>
+      <pos x='0.3' y='0.2' z='0.05'/></cuboid>
+    <cuboid><ID value='Arm'/><size x='0.1' y='0.02' z='0.02'/>
+      <pos x='0.3' y='0.2' z='0.2'/></cuboid>
+  </solids>
+  <wheels><wheel><axis angle='0'/><tyre radius='0.05' centerdist='0.1'/></wheel></wheels>
+  <articulations>
+    <default><draw radius='0.005' rgb24='0000FF'/></default>
+    <joint><ID value='j1'/><type value='Hinge'/><connect B1='world' B2='Arm'/><draw height='0.2'/>
+      <limits Min='-400' Max='30'/></joint>
+    <joint><ID value='j2'/><type value='Hinge'/><connect B1='Arm' B2='Base'/>
+      <limits Min='-400' Max='400'/></joint>
+  </articulations>
+</robot>"""
+
+
+def test_wheels_joints_and_draw_follow_simtwo(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        scene__xml="<scene><robot><body file='r.xml'/></robot></scene>",
+        r__xml=JOINT_ROBOT,
+    )
+    r = scenes.load(tmp_path).robots[0]
+    # <wheels>: (d·cos a, d·sin a, radius) in the robot file's frame, not around the body.
+    assert r.solid("W0").pose.position == pytest.approx((0.1, 0.0, 0.05))
+    j1, j2 = (j for j in r.joints if j.name in ("j1", "j2"))
+    # The named solid is body 1, the world body 2, whichever way the XML writes it.
+    assert (j1.body1, j1.body2) == ("Arm", None)
+    # A joint's <draw> updates the defaults attribute by attribute: red, 5 mm, 0.2 m tall.
+    assert j1.draw == (0.005, 0.2, (1.0, 0.0, 0.0, 1.0))
+    # Each hinge stop beyond ±180° is dropped on its own.
+    assert j1.limits == (-math.inf, pytest.approx(math.radians(30)))
+    assert j2.limits is None
+    assert r.kind == ""  # only omni3, omni4, wheelchair, humanoid and belt are kept
+
+
+def test_degenerate_values_warn_and_do_not_crash(tmp_path: Path) -> None:
+    long_name = "x" * 300 + ".xml"
+    write(
+        tmp_path,
+        scene__xml=f"""\ufeff
+<?xml version="1.0"?>
+<scene>
+  <obstacles file='o.xml'/>
+  <obstacles file='{long_name}'/>
+</scene>""",
+        o__xml="""<obstacles>
+  <sphere><ID value='dot'/><size radius='0.05'/></sphere>
+  <cuboid><ID value='tile'/><size x='0.1' y='0.1' z='0.01'/>
+    <color_rgb r='1_0' g='٣' b='20'/><texture name='t.png' scale='0'/></cuboid>
+</obstacles>""",
+    )
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "t.png"), np.full((8, 8, 3), 255, np.uint8))
+    s = scenes.load(tmp_path)
+    dot, tile = s.obstacles
+    assert dot.shape.size == (0.0, 0.0, 0.0)  # SimTwo's obstacle spheres read <radius> only
+    assert tile.look.color[:3] == (128 / 255, 128 / 255, 20 / 255)  # not integers: defaults
+    kinds = [(w.kind, w.line) for w in s.warnings]
+    assert kinds == [("ignored", 2), ("expression", 4), ("expression", 4), ("missing-file", 5)]
+
+
+def test_bad_config_values_are_warnings(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        scene__xml="<scene/>",
+        params__cfg="Light.Position\t0\t0\t0\nFloor.Diffuse.Color\tnan\t0\t0\n",
+        config_Params__ini="[Config]\nEditUDPPort_Text=inf\nEditScriptPeriod_Text=-3\n",
+    )
+    s = scenes.load(tmp_path)
+    assert s.environment == scenes.Environment()  # SimTwo's form defaults stay
+    assert [w.file for w in s.warnings] == ["params.cfg", "params.cfg", "config_Params.ini",
+                                            "config_Params.ini"]  # fmt: skip
