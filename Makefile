@@ -27,6 +27,8 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_scene.py
+	$(BIN)/python benchmarks/bench_ambiguity.py
+	$(BIN)/python benchmarks/bench_collect.py
 
 clean:
 	rm -rf $(VENV) $(OUT) *.egg-info

@@ -33,6 +33,17 @@ def _poses(space, region, n: int, rng: np.random.Generator) -> list[scenes.Pose2
     return out
 
 
+def _timed(fn, *args):
+    start = time.perf_counter()
+    result = fn(*args)
+    return result, time.perf_counter() - start
+
+
+def _flag_by_render(world, camera, model, detector) -> bool:
+    image = world.render_from(camera, model)
+    return not decoded_ids(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), detector)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, default=1000)
@@ -55,25 +66,18 @@ def main() -> None:
                    ("640×480 render (reference)", "stored image only", "320×240 render",
                     "judge (stored, geometry, patches)")}  # fmt: skip
         for pose in _poses(space, region, args.poses, rng):
-            stored = world.render(pose)
+            world.set_robot_pose(world.camera_robot, pose)
             camera = world.camera_pose()
+            stored, bodies = world.render_with_bodies(camera)
             ids = decoded_ids(cv2.cvtColor(stored, cv2.COLOR_RGB2GRAY), detector)
-
-            def timed(fn):
-                start = time.perf_counter()
-                result = fn()
-                return result, time.perf_counter() - start
-
-            def by_render(model):
-                image = world.render_from(camera, model)
-                return not decoded_ids(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), detector)
-
-            reference, t_ref = timed(lambda: by_render(full))
+            reference, t_ref = _timed(_flag_by_render, world, camera, full, detector)
             results = {
                 "640×480 render (reference)": (reference, t_ref),
-                "stored image only": timed(lambda: not ids),
-                "320×240 render": timed(lambda: by_render(half)),
-                "judge (stored, geometry, patches)": timed(lambda: judge.decide(camera, ids)[0]),
+                "stored image only": _timed(lambda found: not found, ids),
+                "320×240 render": _timed(_flag_by_render, world, camera, half, detector),
+                "judge (stored, geometry, patches)": _timed(
+                    lambda c, found, b: judge.decide(c, found, b)[0], camera, ids, bodies
+                ),
             }
             for key, (flag, seconds) in results.items():
                 m = methods[key]

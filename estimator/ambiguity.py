@@ -4,7 +4,8 @@ The paper drops images in which OpenCV finds no marker, judged on SimTwo's frame
 that frame for every pose costs about 6× the stored 224×168 image, so the judge works in
 three steps, each giving the flag the full frame would (docs/benchmarks.md measures it):
 
-1. a marker decoded in the stored (smaller) image decodes in the full frame too;
+1. a marker decoded in the stored (smaller) image, with nothing in front of any part of
+   it, decodes in the full frame too (a partly hidden one is checked as in step 3);
 2. otherwise, the scene's markers that could show (in front of the camera, facing it, in
    the frame, not mirrored) are the only candidates; with none, the image is ambiguous;
 3. otherwise each candidate's patch of the full frame is rendered alone — pixel for pixel
@@ -49,29 +50,60 @@ class AmbiguityJudge:
         self._centres = np.array([m.center for m in self._markers])
         self._normals = np.array([m.normal for m in self._markers])
         self._dictionary = cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY)
+        self._by_id = {m.id: m for m in self._markers}
+        self._bodies = {m.id: self.world.obstacle_body(m.obstacle) for m in self._markers}
 
-    def decide(self, camera: Pose3D, stored_ids: list[int]) -> tuple[bool, str]:
+    def decide(self, camera: Pose3D, stored_ids: list[int], bodies: np.ndarray) -> tuple[bool, str]:
         """Whether no marker decodes in the 640×480 frame seen from `camera`, and which
-        step decided it: "stored", "no-candidate", "patch" or "frame".
+        step decided it: "stored", "confirmed", "no-candidate" or "patch".
 
-        stored_ids: the IDs decoded in the stored image of the same view.
+        stored_ids: the IDs decoded in the stored image of the same view; bodies: which
+        PyBullet body each of its pixels shows (`World.render_with_bodies`).
         """
-        if stored_ids:
-            return False, "stored"
         if (self.world.camera.width, self.world.camera.height) == SIMTWO_FRAME:
-            return True, "stored"  # the stored image is the frame itself
+            return not stored_ids, "stored"  # the stored image is the frame itself
+        if stored_ids:
+            if any(self._unobstructed(camera, i, bodies) for i in stored_ids):
+                return False, "stored"
+            # Partly hidden markers (say, behind the robot's own solenoid) can decode at the
+            # stored size and not in the full frame: look at the full frame's patches.
+            for window in self.candidate_windows(camera, set(stored_ids)):
+                if self._patch_decodes(camera, window):
+                    return False, "confirmed"
         windows = self.candidate_windows(camera)
         if not windows:
             return True, "no-candidate"
         for window in windows:
-            patch = self.world.render_from(camera, self.frame, window)
-            if decoded_ids(cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY), self._detector(window)):
+            if self._patch_decodes(camera, window):
                 return False, "patch"
         return True, "patch"
 
-    def candidate_windows(self, camera: Pose3D) -> list[tuple[int, int, int, int]]:
+    def _patch_decodes(self, camera: Pose3D, window: tuple[int, int, int, int]) -> bool:
+        patch = self.world.render_from(camera, self.frame, window)
+        return bool(decoded_ids(cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY), self._detector(window)))
+
+    def _unobstructed(self, camera: Pose3D, marker_id: int, bodies: np.ndarray) -> bool:
+        """Whether every stored pixel inside the marker's outline shows the marker's own
+        obstacle: then nothing hides any of it, at any resolution."""
+        marker = self._by_id.get(marker_id)
+        if marker is None:
+            return False
+        px, in_front = self.world.camera.project(camera, np.array(marker.corners))
+        if not in_front.all():
+            return False
+        mask = np.zeros(bodies.shape, np.uint8)
+        # Sub-pixel corners (4 fractional bits), shrunk by the half-pixel convention.
+        pts = np.round((px + 0.5) * 16 - 8).astype(np.int32)
+        cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
+        inside = bodies[mask.astype(bool)]
+        return inside.size > 0 and bool(np.all(inside == self._bodies[marker.id]))
+
+    def candidate_windows(
+        self, camera: Pose3D, only: set[int] | None = None
+    ) -> list[tuple[int, int, int, int]]:
         """Patches (column, row, width, height) of the full frame around every marker that
-        could show, largest first."""
+        could show (of those in `only`, if given), largest first (smallest first with
+        `only`: the cheapest confirmation)."""
         if not self._markers:
             return []
         px, in_front = self.frame.project(camera, self._corners)
@@ -80,8 +112,8 @@ class AmbiguityJudge:
         facing = np.einsum("ij,ij->i", self._normals, np.asarray(camera.position) - self._centres)
         w, h = SIMTWO_FRAME
         out = []
-        for quad, front, face in zip(px, in_front, facing, strict=True):
-            if not front or face <= 0:
+        for marker, quad, front, face in zip(self._markers, px, in_front, facing, strict=True):
+            if not front or face <= 0 or (only is not None and marker.id not in only):
                 continue
             lo, hi = quad.min(axis=0), quad.max(axis=0)
             # A marker cut by the frame's edge cannot decode (OpenCV wants all four corners
@@ -92,7 +124,8 @@ class AmbiguityJudge:
             u1 = min(w, int(np.ceil(hi[0])) + _MARGIN_PX + 1)
             v1 = min(h, int(np.ceil(hi[1])) + _MARGIN_PX + 1)
             out.append((u0, v0, u1 - u0, v1 - v0))
-        return sorted(out, key=lambda win: -win[2] * win[3])
+        area = (lambda win: win[2] * win[3]) if only else (lambda win: -win[2] * win[3])
+        return sorted(out, key=area)
 
     def _detector(self, window: tuple[int, int, int, int]) -> cv2.aruco.ArucoDetector:
         # OpenCV's perimeter limits are rates of the image's larger side: scale them so a

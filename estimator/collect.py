@@ -257,9 +257,9 @@ def render_job(job: PoseJob) -> tuple[Row, str]:
     world: scenes.World = _STATE["world"]
     world.set_robot_pose(world.camera_robot, scenes.Pose2D(job.x, job.y, job.theta))
     camera = world.camera_pose()
-    image = world.render_from(camera)
+    image, bodies = world.render_with_bodies(camera)
     ids = decoded_ids(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), _STATE["detector"])
-    ambiguous, step = _STATE["judge"].decide(camera, ids)
+    ambiguous, step = _STATE["judge"].decide(camera, ids, bodies)
     path = _STATE["folder"] / job.file
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp.png")

@@ -91,6 +91,7 @@ class World:
         self._meshes = 0
         self._solids: dict[tuple[int, str], _SolidRef] = {}
         self._robot_bodies: list[list[int]] = []  # PyBullet bodies of each robot
+        self._obstacle_bodies: dict[str, int] = {}
         self._com: dict[int, Pose3D] = {}
         self.client = pb.connect(pb.DIRECT)
         self._plugin: int | None = None
@@ -136,6 +137,10 @@ class World:
         except Exception:
             self.close()
             raise
+
+    def obstacle_body(self, name: str) -> int:
+        """PyBullet body id of the obstacle called `name` (as in `Scene.obstacles`)."""
+        return self._obstacle_bodies[name]
 
     def robot_bodies(self, robot: int) -> tuple[int, ...]:
         """PyBullet body ids of robot `robot` (one multibody per group of joined solids)."""
@@ -236,6 +241,15 @@ class World:
         are those the whole frame would have there.
         Returns: RGB uint8 array of shape (height, width, 3) of the frame or window.
         """
+        return self.render_with_bodies(camera, model, window)[0]
+
+    def render_with_bodies(
+        self,
+        camera: Pose3D,
+        model: CameraModel | None = None,
+        window: tuple[int, int, int, int] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """`render_from`, and which PyBullet body each pixel shows (int32, -1 for none)."""
         model = model or self.camera
         u0, v0, w, h = window or (0, 0, model.width, model.height)
         options = self.image_options
@@ -256,7 +270,9 @@ class World:
                 right[u0 : u0 + w],
                 down[v0 : v0 + h],
             )
-        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)
+        # PyBullet packs the link into the high bits: keep the body.
+        bodies = np.where(empty, -1, np.asarray(seg).reshape(h, w) & ((1 << 24) - 1))
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), bodies
 
     def _rays(self, model: CameraModel) -> tuple[np.ndarray, np.ndarray]:
         """Camera-frame ray components per column and row (image right = local -x, down = -y)."""
@@ -320,6 +336,7 @@ class World:
                 physicsClientId=c,
             )
             self._apply_textures(body, -1, [part])
+            self._obstacle_bodies[ob.name] = body
         for t in self.scene.tracks:
             self._track(t)
         for i, robot in enumerate(self.scene.robots):
