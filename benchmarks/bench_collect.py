@@ -49,8 +49,9 @@ def main() -> None:
     print(f"{datetime.date.today()}; bare rendering {DEFAULT_SIZE[0]}×{DEFAULT_SIZE[1]} on B1 "
           f"poses: {fps:.1f} frames/s per process")  # fmt: skip
     print()
-    print("| dataset | workers | images | seconds | images/s | render-bound limit | ratio |")
-    print("|---|---|---|---|---|---|---|")
+    print("| dataset | workers | images | seconds | images/s | render-bound limit | ratio | "
+          "steady images/s | steady ratio |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
     runs = [("B1", b1, 1), ("B1", b1, 2)]
     a_part = make_spec(space, preset="A", shard=(1, args.a_part))
     runs.append((f"A, 1/{args.a_part}", a_part, 2))
@@ -59,9 +60,11 @@ def main() -> None:
             result = collect(scenes.BUNDLED_SCENE, Path(tmp) / "ds", spec, workers=workers,
                              progress=False)  # fmt: skip
         rate = result.images / result.seconds
+        steady = (result.images - 1) / result.steady_seconds
         limit = fps * workers
         print(f"| {name} | {workers} | {result.images} | {result.seconds:.1f} | {rate:.1f} | "
-              f"{limit:.1f} | {rate / limit:.2f} |")  # fmt: skip
+              f"{limit:.1f} | {rate / limit:.2f} | {steady:.1f} | "
+              f"{steady / limit:.2f} |")  # fmt: skip
         if name.startswith("A"):
             total = len(poses(make_spec(space, preset="A"), space))
             hours = total / rate / 3600

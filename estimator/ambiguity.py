@@ -25,8 +25,13 @@ from scenes.markers import ARUCO_DICTIONARY
 from scenes.world import World
 
 SIMTWO_FRAME = (640, 480)
-_MARGIN_PX = 16  # beyond the adaptive threshold's 23 px window, so a patch thresholds alike
+# The adaptive threshold looks 11 px around a pixel (23 px windows): with 12 px of margin a
+# patch thresholds the marker's pixels exactly as the whole frame does.
+_MARGIN_PX = 12
 _DEFAULTS = cv2.aruco.DetectorParameters()
+# A render call costs about as much as this many extra pixels (0.5 ms against 0.3 µs per
+# pixel with TinyRenderer here): patches closer than that are rendered as one.
+_CALL_COST_PX = 1_500
 
 
 def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int]:
@@ -102,8 +107,7 @@ class AmbiguityJudge:
         self, camera: Pose3D, only: set[int] | None = None
     ) -> list[tuple[int, int, int, int]]:
         """Patches (column, row, width, height) of the full frame around every marker that
-        could show (of those in `only`, if given), largest first (smallest first with
-        `only`: the cheapest confirmation)."""
+        could show (of those in `only`, if given), smallest first."""
         if not self._markers:
             return []
         px, in_front = self.frame.project(camera, self._corners)
@@ -124,8 +128,9 @@ class AmbiguityJudge:
             u1 = min(w, int(np.ceil(hi[0])) + _MARGIN_PX + 1)
             v1 = min(h, int(np.ceil(hi[1])) + _MARGIN_PX + 1)
             out.append((u0, v0, u1 - u0, v1 - v0))
-        area = (lambda win: win[2] * win[3]) if only else (lambda win: -win[2] * win[3])
-        return sorted(out, key=area)
+        # Smallest first: a patch's cost follows its pixels, and a small marker in a
+        # patch decodes about as often as a large one (large ones are often cut or hidden).
+        return sorted(_merged(out), key=lambda win: win[2] * win[3])
 
     def _detector(self, window: tuple[int, int, int, int]) -> cv2.aruco.ArucoDetector:
         # OpenCV's perimeter limits are rates of the image's larger side: scale them so a
@@ -135,3 +140,25 @@ class AmbiguityJudge:
         params.minMarkerPerimeterRate = _DEFAULTS.minMarkerPerimeterRate * scale
         params.maxMarkerPerimeterRate = _DEFAULTS.maxMarkerPerimeterRate * scale
         return cv2.aruco.ArucoDetector(self._dictionary, params)
+
+
+def _merged(windows: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
+    """Windows joined while rendering their union costs less than rendering them apart."""
+    out = list(windows)
+    joined = True
+    while joined:
+        joined = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                u0, v0 = min(a[0], b[0]), min(a[1], b[1])
+                u1, v1 = max(a[0] + a[2], b[0] + b[2]), max(a[1] + a[3], b[1] + b[3])
+                union = (u0, v0, u1 - u0, v1 - v0)
+                if union[2] * union[3] - a[2] * a[3] - b[2] * b[3] < _CALL_COST_PX:
+                    out[i] = union
+                    del out[j]
+                    joined = True
+                    break
+            if joined:
+                break
+    return out

@@ -50,13 +50,15 @@ _IDENTITY = ("scene", "sampling", "image", "renderer")
 
 @dataclass(frozen=True)
 class CollectResult:
-    """What a collection did: images in the dataset, made by this run, ambiguous ones."""
+    """What a collection did: images in the dataset, made by this run, ambiguous ones;
+    seconds in all, and from the first image made to the last (the steady rate)."""
 
     folder: Path
     images: int
     rendered: int
     ambiguous: int
     seconds: float
+    steady_seconds: float = 0.0
 
 
 def collect(
@@ -93,9 +95,12 @@ def collect(
     bar = tqdm(total=len(jobs), initial=len(done), unit="img", disable=not progress,
                desc=f"collect {folder.name}", smoothing=0.05)  # fmt: skip
     appender = ManifestAppender(folder)
+    first = last = 0.0
     try:
         with _terminate_on_sigterm():
             for row, step in _run(todo, str(scene.folder), folder, size, renderer, workers):
+                last = time.perf_counter()
+                first = first or last
                 appender.append(row)
                 done[row.index] = row
                 counts[step] += 1
@@ -120,6 +125,7 @@ def collect(
         rendered=len(todo),
         ambiguous=info["counts"]["ambiguous"],
         seconds=time.perf_counter() - start,
+        steady_seconds=last - first,
     )
 
 
