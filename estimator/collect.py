@@ -44,6 +44,9 @@ from estimator.dataset import (
 from estimator.freespace import FREE_SPACE_RULE, free_space
 from estimator.sampling import PoseJob, SamplingSpec, poses
 
+# Poses per task sent to a worker: large enough that the pool's own messaging costs little,
+# small enough that an interruption loses few images.
+_CHUNK = 16
 # Fields of dataset.json that must match for a rerun to resume the same collection.
 _IDENTITY = ("scene", "sampling", "image", "renderer")
 
@@ -299,7 +302,7 @@ def _run(
     ctx = multiprocessing.get_context("spawn")
     pool = ctx.Pool(workers, initializer=_worker_init, initargs=init_args)
     try:
-        yield from pool.imap_unordered(render_job, jobs, chunksize=4)
+        yield from pool.imap_unordered(render_job, jobs, chunksize=_CHUNK)
         pool.close()
     except BaseException:
         pool.terminate()
