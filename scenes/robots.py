@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -78,7 +78,7 @@ class _RobotBuild:
     files: SceneFiles
     bodies: list[_Body] = field(default_factory=list)
     attached: list[_Attached] = field(default_factory=list)
-    joints: list[dict[str, Any]] = field(default_factory=list)
+    joints: list[Joint] = field(default_factory=list)  # in the robot file's frame
     wheels: list[Wheel] = field(default_factory=list)
     kind: str = ""
 
@@ -260,13 +260,13 @@ def _wheels(b: _RobotBuild, el: etree._Element) -> None:
             _Body(name, "wheel", tyre, rotation, center, props, total_mass=cur.tyre["mass"])
         )
         b.joints.append(
-            _joint_record(
+            Joint(
                 name=name,
                 type="Hinge",
                 body1=name,
                 body2=main.name,
-                anchor=center,
-                axis=np.array([-math.cos(a), -math.sin(a), 0.0]),
+                anchor=_vec3(center),
+                axis=(-math.cos(a), -math.sin(a), 0.0),
                 drive=cur.drive,
                 source=source,
             )
@@ -344,21 +344,6 @@ def _sensors(b: _RobotBuild, el: etree._Element) -> None:
         )
 
 
-def _joint_record(**fields: Any) -> dict[str, Any]:
-    """Joint fields in the robot file's frame (anchor and axes as arrays) with defaults."""
-    record: dict[str, Any] = {
-        "axis2": np.array([0.0, 0.0, 1.0]),
-        "limits": None,
-        "limits2": None,
-        "wrap": True,
-        "drive2": None,
-        "description": "",
-        "draw": None,
-    }
-    record.update(fields)
-    return record
-
-
 def _articulations(b: _RobotBuild, el: etree._Element) -> None:
     r = b.reader
     drive = drive2 = Drive()
@@ -411,14 +396,14 @@ def _articulations(b: _RobotBuild, el: etree._Element) -> None:
             wrap = r.boolean(a, "wrap", wrap)
         linear = jtype == "Slider"
         b.joints.append(
-            _joint_record(
+            Joint(
                 name=name,
                 type=jtype,
                 body1=ends[0],
                 body2=ends[1],
-                anchor=rot @ np.array(r.vec(child, "pos")) + org,
-                axis=rot @ _unit(r.reals(child, "axis", {"x": 0.0, "y": 0.0, "z": 1.0})),
-                axis2=rot @ _unit(r.reals(child, "axis2", {"x": 0.0, "y": 0.0, "z": 1.0})),
+                anchor=_vec3(rot @ np.array(r.vec(child, "pos")) + org),
+                axis=_vec3(rot @ _unit(r.reals(child, "axis", {"x": 0.0, "y": 0.0, "z": 1.0}))),
+                axis2=_vec3(rot @ _unit(r.reals(child, "axis2", {"x": 0.0, "y": 0.0, "z": 1.0}))),
                 limits=_limits(r, child, "limits", linear),
                 limits2=_limits(r, child, "limits2", linear),
                 wrap=wrap,
@@ -500,13 +485,11 @@ def _place(
                 source=props["source"],
             )
     joints = tuple(
-        Joint(
-            **{
-                **j,
-                "anchor": _vec3(place(j["anchor"])),
-                "axis": _vec3(rz @ j["axis"]),
-                "axis2": _vec3(rz @ j["axis2"]),
-            }
+        replace(
+            j,
+            anchor=_vec3(place(np.asarray(j.anchor))),
+            axis=_vec3(rz @ np.asarray(j.axis)),
+            axis2=_vec3(rz @ np.asarray(j.axis2)),
         )
         for j in b.joints
     )
