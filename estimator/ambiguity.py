@@ -25,9 +25,10 @@ from scenes.markers import ARUCO_DICTIONARY
 from scenes.world import World
 
 SIMTWO_FRAME = (640, 480)
-# The adaptive threshold looks 11 px around a pixel (23 px windows): with 12 px of margin a
-# patch thresholds the marker's pixels exactly as the whole frame does.
-_MARGIN_PX = 12
+# Pixels around a marker that its detection depends on: the adaptive threshold looks 11 px
+# around a pixel (23 px windows), and 12 px proved too few (measured: a patch missed a marker
+# the frame decoded); 16 px matched the frame on every pose measured.
+_MARGIN_PX = 16
 _DEFAULTS = cv2.aruco.DetectorParameters()
 # A render call costs about as much as this many extra pixels (0.5 ms against 0.3 µs per
 # pixel with TinyRenderer here): patches closer than that are rendered as one.
@@ -65,9 +66,12 @@ class AmbiguityJudge:
         stored_ids: the IDs decoded in the stored image of the same view; bodies: which
         PyBullet body each of its pixels shows (`World.render_with_bodies`).
         """
-        if (self.world.camera.width, self.world.camera.height) == SIMTWO_FRAME:
+        size = (self.world.camera.width, self.world.camera.height)
+        if size == SIMTWO_FRAME:
             return not stored_ids, "stored"  # the stored image is the frame itself
-        if stored_ids:
+        # A larger image decodes markers the frame cannot: only a smaller one's count.
+        smaller = size[0] <= SIMTWO_FRAME[0] and size[1] <= SIMTWO_FRAME[1]
+        if stored_ids and smaller:
             if any(self._unobstructed(camera, i, bodies) for i in stored_ids):
                 return False, "stored"
             # Partly hidden markers (say, behind the robot's own solenoid) can decode at the

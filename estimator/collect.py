@@ -251,6 +251,8 @@ _STATE: dict[str, Any] = {}
 def _worker_init(scene_path: str, folder: str, size: tuple[int, int], renderer: str) -> None:
     if multiprocessing.parent_process() is not None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C
+        # One process per core already: OpenCV's own threads would only contend.
+        cv2.setNumThreads(1)
     scene = scenes.load(scene_path)
     world = scenes.World(scene, width=size[0], height=size[1], renderer=renderer)
     _STATE.update(
