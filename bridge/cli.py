@@ -36,6 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("\nsimtwo-bridge: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("simtwo-bridge: error: out of memory; ask for less (a coarser grid, a shard)",
+              file=sys.stderr)  # fmt: skip
+        return 2
     except BrokenPipeError:
         # The reader (head, less) went away: not an error of ours.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -101,8 +101,8 @@ class AmbiguityJudge:
         if not in_front.all():
             return False
         mask = np.zeros(bodies.shape, np.uint8)
-        # Sub-pixel corners (4 fractional bits), shrunk by the half-pixel convention.
-        pts = np.round((px + 0.5) * 16 - 8).astype(np.int32)
+        # Sub-pixel corners: 4 fractional bits, in OpenCV's pixel-centre convention.
+        pts = np.round(px * 16).astype(np.int32)
         cv2.fillConvexPoly(mask, pts, 1, lineType=cv2.LINE_8, shift=4)
         inside = bodies[mask.astype(bool)]
         return inside.size > 0 and bool(np.all(inside == self._bodies[marker.id]))

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from estimator.dataset import DEFAULT_SIZE
-from estimator.sampling import PRESETS, make_spec
+from estimator.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
 from scenes.loader import BUNDLED_SCENE
 
 
@@ -34,15 +33,15 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--region", nargs=4, type=float, metavar=("X0", "Y0", "X1", "Y1"),
                    help="area to sample, m (default: the whole field)")  # fmt: skip
     c.add_argument("--grid", type=float, metavar="METRES", help="spacing of the grid, m")
-    c.add_argument("--rotations", type=int, default=60, metavar="N",
-                   help="headings per spot (default 60)")  # fmt: skip
+    c.add_argument("--rotations", type=int, default=DEFAULT_ROTATIONS, metavar="N",
+                   help=f"headings per spot (default {DEFAULT_ROTATIONS})")  # fmt: skip
     c.add_argument("--seed", type=int, default=0, help="seed of --random (default 0)")
     c.add_argument("--shard", type=_shard, metavar="K/N",
                    help="collect only part K of N disjoint parts (K = 1..N)")  # fmt: skip
     c.add_argument("--width", type=int, default=DEFAULT_SIZE[0], help="image width, px")
     c.add_argument("--height", type=int, default=DEFAULT_SIZE[1], help="image height, px")
-    c.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                   help="render processes (default: the core count)")  # fmt: skip
+    c.add_argument("--workers", type=int, default=None,
+                   help="render processes (default: the CPUs this process may use)")  # fmt: skip
     c.add_argument("--keep-ambiguous", action="store_true",
                    help="keep images without a decodable marker in the training set")  # fmt: skip
     c.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
@@ -79,7 +78,7 @@ def _collect(args: argparse.Namespace) -> int:
         return 0
     if args.width <= 0 or args.height <= 0:
         raise ValueError(f"--width {args.width} --height {args.height}: expected sizes > 0")
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers}: expected at least 1")
     if args.preset is None and args.random is None and args.grid is None:
         raise ValueError("say what to collect: --preset, --grid (with --region) or --random")

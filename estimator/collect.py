@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import fcntl
 import importlib.metadata
+import itertools
 import multiprocessing
 import os
 import signal
@@ -20,7 +22,9 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +51,7 @@ from estimator.sampling import PoseJob, SamplingSpec, poses
 # Poses per task sent to a worker: large enough that the pool's own messaging costs little,
 # small enough that an interruption loses few images.
 _CHUNK = 16
+_LOCK = ".lock"
 # Fields of dataset.json that must match for a rerun to resume the same collection.
 _IDENTITY = ("scene", "sampling", "image", "renderer")
 
@@ -87,12 +92,27 @@ def collect(
     robot = scene.camera.robot
     space = free_space(scene, robot)
     jobs = poses(spec, space)
-    if not jobs:
+    if not jobs and not (spec.shard and poses(replace(spec, shard=None), space)):
+        # (A shard may be empty when N exceeds the poses: it then completes with none.)
         raise DatasetError(f"region {spec.region}: no spot there is free for the robot")
     folder = _prepare(Path(out))
     info = _info(scene, spec, size, renderer, space.radius, keep_ambiguous, len(jobs))
+    with _locked(folder):
+        return _collect(folder, info, jobs, spec, size, renderer, workers, progress, start)
+
+
+def _collect(
+    folder: Path,
+    info: dict[str, Any],
+    jobs: list[PoseJob],
+    spec: SamplingSpec,
+    size: tuple[int, int],
+    renderer: str,
+    workers: int | None,
+    progress: bool,
+    start: float,
+) -> CollectResult:
     done = _recover(folder, info, jobs)
-    write_info(folder, info)
     todo = [j for j in jobs if j.index not in done]
     counts: Counter[str] = Counter()
     bar = tqdm(total=len(jobs), initial=len(done), unit="img", disable=not progress,
@@ -101,7 +121,8 @@ def collect(
     first = last = 0.0
     try:
         with _terminate_on_sigterm():
-            for row, step in _run(todo, str(scene.folder), folder, size, renderer, workers):
+            scene_path = info["scene"]["path"]
+            for row, step in _run(todo, scene_path, folder, size, renderer, workers):
                 last = time.perf_counter()
                 first = first or last
                 appender.append(row)
@@ -207,14 +228,19 @@ def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[in
                     f"there, {info[key]} asked); choose another --out or remove it"
                 )
         info["created"] = old.get("created", info["created"])
-    elif any(p.name != IMAGES for p in folder.iterdir()) or any((folder / IMAGES).iterdir()):
+    elif any(p.name not in (IMAGES, _LOCK) for p in folder.iterdir()) or any(
+        (folder / IMAGES).iterdir()
+    ):
         # Never clean up a folder we did not make.
         raise DatasetError(f"{folder}: not empty and not a dataset; choose another --out")
+    write_info(folder, info)  # first: from now on the folder is known as this collection's
     wanted = {j.index: j for j in jobs}
     done: dict[int, Row] = {}
     for row in read_manifest(folder, tolerate_torn_end=True):
         job = wanted.get(row.index)
-        if job is not None and job.file == row.file and (folder / row.file).is_file():
+        path = folder / row.file
+        # An empty file is what an OS crash can leave of an image renamed before its data.
+        if job is not None and job.file == row.file and path.is_file() and path.stat().st_size:
             done[row.index] = row
     # Images without a row (in flight when the run stopped) and temporary files go.
     keep = {folder / r.file for r in done.values()}
@@ -223,6 +249,20 @@ def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[in
             path.unlink()
     write_manifest(folder, sorted(done.values(), key=lambda r: r.index))
     return done
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """Hold the folder's lock: two collections writing one folder would undo each other."""
+    with (folder / _LOCK).open("a") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            raise DatasetError(f"{folder}: another collection is writing there") from e
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
 
 
 @contextlib.contextmanager
@@ -250,7 +290,6 @@ _STATE: dict[str, Any] = {}
 
 def _worker_init(scene_path: str, folder: str, size: tuple[int, int], renderer: str) -> None:
     if multiprocessing.parent_process() is not None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C
         # One process per core already: OpenCV's own threads would only contend.
         cv2.setNumThreads(1)
     scene = scenes.load(scene_path)
@@ -292,7 +331,7 @@ def _run(
 ) -> Iterable[tuple[Row, str]]:
     if not jobs:
         return
-    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    workers = max(1, min(workers or usable_cpus(), len(jobs)))
     init_args = (scene_path, str(folder), size, renderer)
     if workers == 1:
         _worker_init(*init_args)
@@ -301,16 +340,49 @@ def _run(
         finally:
             _close_state()
         return
-    ctx = multiprocessing.get_context("spawn")
-    pool = ctx.Pool(workers, initializer=_worker_init, initargs=init_args)
+    chunks = [jobs[i : i + _CHUNK] for i in range(0, len(jobs), _CHUNK)]
+    # Spawned children inherit an ignored SIGINT, so Ctrl-C reaches the main process only.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        yield from pool.imap_unordered(render_job, jobs, chunksize=_CHUNK)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
+        pool = ProcessPoolExecutor(
+            workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=init_args,
+        )
     finally:
-        pool.join()
+        signal.signal(signal.SIGINT, previous)
+    try:
+        pending: set = set()
+        queue = iter(chunks)
+        while True:
+            # A few chunks per worker in flight: enough to keep them busy, few to lose.
+            for chunk in itertools.islice(queue, 3 * workers - len(pending)):
+                pending.add(pool.submit(_render_chunk, chunk))
+            if not pending:
+                break
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield from future.result()
+    except BrokenProcessPool as e:
+        raise DatasetError(
+            f"{folder}: a render process died (out of memory?); what is written is kept, "
+            "rerun the same command to resume"
+        ) from e
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _render_chunk(jobs: list[PoseJob]) -> list[tuple[Row, str]]:
+    return [render_job(job) for job in jobs]
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (a batch scheduler's allocation, not the machine's)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def _close_state() -> None:

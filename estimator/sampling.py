@@ -11,6 +11,9 @@ from estimator.freespace import FreeSpace
 from scenes.transforms import wrap_angle
 
 DEFAULT_ROTATIONS = 60  # "about 60 photos" per spot, paper §3.3
+# Poses of one spec at most: the list is built in memory (about 400 bytes a pose); B4 has
+# 612 060 and dataset A 645 480 on the bundled scene.
+MAX_POSES = 10_000_000
 B_SQUARE = (-0.05, -0.05, 0.05, 0.05)  # the 100 × 100 mm square at the field centre, m
 # Preset name: (region or None for the whole field, grid in m). Paper §3.3.
 PRESETS: dict[str, tuple[tuple[float, float, float, float] | None, float]] = {
@@ -60,11 +63,6 @@ class SamplingSpec:
             preset=d.get("preset"),
             shard=tuple(d["shard"]) if d.get("shard") else None,
         )
-
-    def unsharded(self) -> SamplingSpec:
-        """The same spec without its shard."""
-        return SamplingSpec(self.region, self.grid, self.rotations, self.random, self.seed,
-                            self.preset)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -126,6 +124,17 @@ def make_spec(
         k, n = shard
         if not 1 <= k <= n:
             raise ValueError(f"--shard {k}/{n}: expected 1 <= K <= N")
+    if random:
+        count = random
+    else:
+        nx = math.floor((x1 - x0) / grid + 1e-9) + 1
+        ny = math.floor((y1 - y0) / grid + 1e-9) + 1
+        count = nx * ny * rotations
+    if count > MAX_POSES:
+        raise ValueError(
+            f"{count:,} poses asked for, more than {MAX_POSES:,}: choose a coarser --grid, "
+            "fewer --rotations or a smaller --region"
+        )
     return SamplingSpec(
         region=region,
         grid=0.0 if random else float(grid),
@@ -186,15 +195,13 @@ def _random_poses(spec: SamplingSpec, space: FreeSpace) -> list[PoseJob]:
     rng = np.random.default_rng(spec.seed)
     x0, y0, x1, y1 = spec.region
     found: list[tuple[float, float]] = []
-    for _ in range(1000):
-        xy = np.column_stack(
-            [rng.uniform(x0, x1, 4 * spec.random), rng.uniform(y0, y1, 4 * spec.random)]
-        )
-        found.extend(map(tuple, xy[space.free(xy)]))
-        if len(found) >= spec.random:
-            break
-    else:
-        raise ValueError(f"the region {spec.region} has (almost) no free space for the robot")
+    batch = max(4 * spec.random, 1000)
+    while len(found) < spec.random:
+        xy = np.column_stack([rng.uniform(x0, x1, batch), rng.uniform(y0, y1, batch)])
+        free = xy[space.free(xy)]
+        if not len(free) and not found:  # not one free point in the first draws
+            raise ValueError(f"the region {spec.region} has (almost) no free space for the robot")
+        found.extend(map(tuple, free))
     thetas = rng.uniform(-math.pi, math.pi, spec.random)
     return [
         PoseJob(

@@ -27,9 +27,8 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
         for key in ("image", "renderer", "keep_ambiguous"):
             if part.info.get(key) != first.get(key):
                 raise DatasetError(f"{part.folder}: {key} differs from {parts[0].folder}'s")
-        for key in ("scene",):
-            if part.info[key]["content_hash"] != first[key]["content_hash"]:
-                raise DatasetError(f"{part.folder}: {key} differs from {parts[0].folder}'s")
+        if part.info["scene"]["content_hash"] != first["scene"]["content_hash"]:
+            raise DatasetError(f"{part.folder}: scene differs from {parts[0].folder}'s")
         spec = {k: v for k, v in part.info["sampling"].items() if k != "shard"}
         if spec != {k: v for k, v in first["sampling"].items() if k != "shard"}:
             raise DatasetError(f"{part.folder}: sampling differs from {parts[0].folder}'s")
@@ -64,7 +63,7 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
         "ambiguous": sum(r.ambiguous for r in rows),
         "spots": len({(r.ix, r.iy) for r in rows}) if not info["sampling"]["random"] else len(rows),
     }
-    info["merged_from"] = [str(p.folder) for p in parts]
+    info["merged_from"] = [str(p.folder.resolve()) for p in parts]
     info["ambiguity"] = {"rule": first["ambiguity"]["rule"]}
     write_info(folder, info)
     return len(rows)

@@ -263,3 +263,31 @@ def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> N
 def test_open_dataset_refuses_broken_ones(tmp_path: Path, small: Path) -> None:
     with pytest.raises(DatasetError, match=r"no dataset\.json"):
         open_dataset(tmp_path)
+
+
+def test_a_folder_being_written_is_refused(tmp_path: Path, capsys) -> None:
+    import fcntl
+
+    folder = tmp_path / "busy"
+    folder.mkdir()
+    with (folder / ".lock").open("a") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX)
+        assert main(_cli(folder, "--workers", "1")) == 2
+    assert "another collection is writing there" in capsys.readouterr().err
+    assert main(_cli(folder, "--workers", "1")) == 0  # free again
+
+
+def test_an_empty_shard_completes_with_no_images(tmp_path: Path) -> None:
+    # 5 × 5 spots × 1 heading = 25 poses; shard 30/30 holds none.
+    args = [
+        "collect", "--region", "-0.02", "-0.02", "0.02", "0.02", "--grid", "0.01",
+        "--rotations", "1", "--width", "32", "--height", "24", "--quiet", "--workers", "1",
+    ]  # fmt: skip
+    assert main([*args, "--shard", "30/30", "--out", str(tmp_path / "empty")]) == 0
+    assert open_dataset(tmp_path / "empty").rows == ()
+
+
+def test_too_many_poses_are_refused_before_anything_is_built(tmp_path: Path, capsys) -> None:
+    assert main(["collect", "--preset", "A", "--grid", "1e-5", "--out", str(tmp_path / "x")]) == 2
+    assert "poses asked for, more than" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
