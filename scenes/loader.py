@@ -98,12 +98,8 @@ def _load(
     track_shapes: list[TrackShape] = []
     sensors: list[Sensor] = []
     camera: CameraMount | None = None
-    for el in root:
-        if not isinstance(el.tag, str):
-            continue
-        if el.tag not in _SCENE_TAGS:
-            reader.warn(el, "unknown-tag", f"Tag <{el.tag}> not recognised")
-        elif el.tag == "defines":
+    for el in reader.elements(root, _SCENE_TAGS):
+        if el.tag == "defines":
             run_defines(reader, el)
         elif el.tag == "robot":
             loaded = _scene_robot(st, reader, el, len(robots))

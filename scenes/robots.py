@@ -105,12 +105,8 @@ def read_robot(
     """
     b = _RobotBuild(Reader(file, defines.copy(), warnings), files)
     r = b.reader
-    for el in root:
-        if not isinstance(el.tag, str):
-            continue
-        if el.tag not in _ROBOT_TAGS:
-            r.warn(el, "unknown-tag", f"Tag <{el.tag}> not recognised")
-        elif el.tag == "kind":
+    for el in r.elements(root, _ROBOT_TAGS):
+        if el.tag == "kind":
             kind = (el.get("value") or "").strip().lower()
             b.kind = kind if kind in _KINDS else b.kind  # SimTwo stores only these
         elif el.tag == "defines":

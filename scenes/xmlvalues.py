@@ -45,6 +45,16 @@ class Reader:
             if child.tag == tag:
                 yield child
 
+    def elements(self, el: etree._Element, known: set[str]) -> Iterator[etree._Element]:
+        """`el`'s child elements with a known tag; the others get SimTwo's warning."""
+        for child in el:
+            if not isinstance(child.tag, str):
+                continue
+            if child.tag in known:
+                yield child
+            else:
+                self.warn(child, "unknown-tag", f"Tag <{child.tag}> not recognised")
+
     def first(self, el: etree._Element, tag: str) -> etree._Element | None:
         """The first child element with this tag, or None."""
         return next(self.children(el, tag), None)
