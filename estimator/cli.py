@@ -67,9 +67,6 @@ def _shard(text: str) -> tuple[int, int]:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    # Imported here: `scene info` and --help need no PyBullet.
-    from estimator.collect import collect, run_with_report
-
     if args.merge:
         from estimator.shards import merge
 
@@ -82,6 +79,8 @@ def _collect(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers {args.workers}: expected at least 1")
     if args.preset is None and args.random is None and args.grid is None:
         raise ValueError("say what to collect: --preset, --grid (with --region) or --random")
+    if args.random is not None and args.random < 1:
+        raise ValueError(f"--random {args.random}: expected at least 1 pose")
     import scenes
     from estimator.freespace import free_space
 
@@ -98,6 +97,10 @@ def _collect(args: argparse.Namespace) -> int:
         seed=args.seed,
         shard=args.shard,
     )
+    # Imported once the arguments are checked: `scene info`, --help and mistakes need no
+    # PyBullet.
+    from estimator.collect import collect, run_with_report
+
     return run_with_report(
         lambda: collect(
             args.scene,
