@@ -94,6 +94,8 @@ def read_manifest(folder: Path, *, tolerate_torn_end: bool = False) -> list[Row]
             if not line.endswith("\n"):
                 raise ValueError("line not terminated")
             [cells] = list(csv.reader([line]))
+            if len(cells) != len(FIELDS):
+                raise ValueError(f"expected {len(FIELDS)} cells, got {len(cells)}")
             rows.append(Row.from_csv(dict(zip(FIELDS, cells, strict=True))))
         except ValueError as e:
             if last and tolerate_torn_end:

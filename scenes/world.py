@@ -237,8 +237,8 @@ class World:
         """Image seen from an arbitrary camera frame.
 
         model: the intrinsics and size (default: the world's camera). window: (column, row,
-        width, height) of a part of that frame to render alone, pixels; the part's pixels
-        are those the whole frame would have there.
+        width, height) of a part of that frame to render alone, pixels; with TinyRenderer
+        the part's pixels are exactly those the whole frame would have there.
         Returns: RGB uint8 array of shape (height, width, 3) of the frame or window.
         """
         return self.render_with_bodies(camera, model, window)[0]
