@@ -9,8 +9,8 @@ three steps, each giving the flag the full frame would (docs/benchmarks.md measu
 2. otherwise, the scene's markers that could show (in front of the camera, facing it, in
    the frame, not mirrored) are the only candidates; with none, the image is ambiguous;
 3. otherwise each candidate's patch of the full frame is rendered alone — with TinyRenderer
-   pixel for pixel what the full frame holds there (EGL differs by a few grey levels) — and given to the detector with its size limits scaled
-   to the full frame's.
+   pixel for pixel what the full frame holds there (EGL differs by a few grey levels) — and
+   given to the detector with its size limits scaled to the full frame's.
 """
 
 from __future__ import annotations
