@@ -82,11 +82,12 @@ def collect(
 ) -> CollectResult:
     """Collect (or resume collecting) the dataset of `spec` into `out`.
 
-    size: stored image (width, height) in pixels; workers: processes (default: the core
-    count). Raises DatasetError when `out` holds another collection or cannot be written.
+    size: stored image (width, height) in pixels; workers: processes (default: the CPUs
+    this process may use). Raises DatasetError when `out` holds another collection or cannot
+    be written.
     """
     start = time.perf_counter()
-    scene = scenes.load(scene_path)
+    scene = scenes.load(scene_path, markers=False)  # the workers find the markers
     if scene.camera is None:
         raise DatasetError(f"{scene_path}: the scene has no robot camera to collect with")
     robot = scene.camera.robot
