@@ -18,10 +18,11 @@ import cv2
 import numpy as np
 
 import scenes
-from estimator.ambiguity import AmbiguityJudge, decoded_ids
+from estimator.ambiguity import AmbiguityJudge
 from estimator.dataset import DEFAULT_SIZE
 from estimator.freespace import free_space
 from estimator.sampling import B_SQUARE
+from scenes.markers import decoded_ids
 
 
 def _poses(space, region, n: int, rng: np.random.Generator) -> list[scenes.Pose2D]:

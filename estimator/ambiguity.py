@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from scenes import CameraModel, Pose3D, Scene
-from scenes.markers import ARUCO_DICTIONARY
+from scenes.markers import ARUCO_DICTIONARY, decoded_ids
 from scenes.world import World
 
 SIMTWO_FRAME = (640, 480)
@@ -33,12 +33,6 @@ _DEFAULTS = cv2.aruco.DetectorParameters()
 # A render call costs about as much as this many extra pixels (0.5 ms against 0.3 µs per
 # pixel with TinyRenderer here): patches closer than that are rendered as one.
 _CALL_COST_PX = 1_500
-
-
-def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int]:
-    """Sorted IDs of the markers the detector decodes in a grey image."""
-    _, ids, _ = detector.detectMarkers(gray)
-    return [] if ids is None else sorted({int(i) for i in ids.ravel()})
 
 
 @dataclass

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
+from estimator import options
 from estimator.dataset import DEFAULT_SIZE
 from estimator.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
 from scenes.loader import BUNDLED_SCENE
@@ -56,6 +58,151 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--samples", type=int, default=24, help="images on the sheet (default 24)")
     show.add_argument("--seed", type=int, default=0, help="which images (default 0)")
     show.set_defaults(func=_show)
+    _add_model_commands(sub)
+
+
+def _add_model_commands(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser(
+        "train",
+        help="train the pose CNN on a dataset with the paper's protocol",
+        description="Train the position and orientation heads on a dataset: features of the "
+        "frozen backbone are cached in DATASET/features/, the usable images are split 80/10/10 "
+        "and the whole procedure is repeated --repeats times (mean ± std in the report). The "
+        "first repetition's model is saved in --out.",
+    )
+    t.add_argument("dataset", type=Path, help="dataset directory")
+    t.add_argument("--out", type=Path, required=True, help="model directory to write")
+    t.add_argument("--preset", choices=options.PRESETS, default="default",
+                   help="paper: VGG16 + the paper's head and protocol; default: "
+                   "EfficientNet-Lite0, spatial head, θ on the circle (default)")  # fmt: skip
+    t.add_argument("--target", choices=("position", "orientation", "both"), default="both")
+    t.add_argument("--repeats", type=int, default=3, help="random splits (default 3)")
+    t.add_argument("--weights", type=Path,
+                   help="backbone weights (state_dict file); required for the paper preset: "
+                   "VGG16 in torchvision's layout")  # fmt: skip
+    t.add_argument("--finetune", type=int, nargs="?", const=2, default=None, metavar="BLOCKS",
+                   help="also train the last BLOCKS backbone blocks (default 2)")  # fmt: skip
+    t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
+    t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
+    t.add_argument("--epochs", type=int, help="at most this many epochs (default 200)")
+    t.add_argument("--batch-size", type=int, help="default: the preset's (32 paper, 64 default)")
+    t.add_argument("--lr", type=float, help="initial learning rate (default: the preset's)")
+    t.add_argument("--seed", type=int, help="seed of the first split (default 0)")
+    t.add_argument("--keep-ambiguous", action="store_true", default=None,
+                   help="train on images without a decodable marker too")  # fmt: skip
+    t.add_argument("--quiet", action="store_true", help="no progress bars")
+    t.set_defaults(func=_train)
+
+    e = sub.add_parser(
+        "evaluate",
+        help="the paper's metrics of a model on datasets (Table 1 / Table 2), with plots",
+        description="Evaluate a model on datasets: on its training dataset, the saved model's "
+        "held-out test images; on others, every usable image. Writes report.md, metrics.json "
+        "and plots.",
+    )
+    e.add_argument("model", type=Path, help="model directory")
+    e.add_argument("datasets", type=Path, nargs="+", help="dataset directories")
+    e.add_argument("--out", type=Path, help="report directory (default MODEL/eval-DATASET)")
+    e.add_argument("--json", action="store_true", help="print metrics.json instead of tables")
+    e.add_argument("--keep-ambiguous", action="store_true", default=None,
+                   help="also evaluate images without a decodable marker")  # fmt: skip
+    e.add_argument("--quiet", action="store_true", help="no progress bars")
+    e.set_defaults(func=_evaluate)
+
+    p = sub.add_parser("predict", help="estimate the robot pose seen in camera images")
+    p.add_argument("model", type=Path, help="model directory")
+    p.add_argument("images", type=Path, nargs="+", help="RGB images (PNG, JPEG)")
+    p.add_argument("--json", action="store_true", help="one JSON object per line")
+    p.set_defaults(func=_predict)
+
+    x = sub.add_parser("export", help="write the whole pose model as ONNX")
+    x.add_argument("model", type=Path, help="model directory")
+    x.add_argument("--onnx", type=Path, required=True, help="ONNX file to write")
+    x.set_defaults(func=_export)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from estimator.results import save_training
+    from estimator.train import resolve_config, train
+
+    if args.repeats < 1:
+        raise ValueError(f"--repeats {args.repeats}: expected at least 1")
+    if args.epochs is not None and args.epochs < 1:
+        raise ValueError(f"--epochs {args.epochs}: expected at least 1")
+    overrides = {
+        "targets": None if args.target == "both" else (args.target,),
+        "repeats": args.repeats,
+        "weights": str(args.weights) if args.weights else None,
+        "tail_blocks": args.finetune,
+        "loss": args.loss,
+        "max_epochs": args.epochs,
+        "batch_size": args.batch_size,
+        "lr": args.lr,
+        "seed": args.seed,
+        "keep_ambiguous": args.keep_ambiguous,
+    }
+    config = resolve_config(args.preset, **overrides)
+    if args.head:
+        config = replace(config, head=replace(config.head, kind=args.head))
+    result = train(args.dataset, config, progress=not args.quiet)
+    out = save_training(result, args.out, progress=not args.quiet)
+    print((out / "report.md").read_text().split("## Error distribution")[0].rstrip())
+    print(f"\nwrote {out}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import json
+
+    from estimator.evaluate import evaluate
+    from estimator.metrics import summarize
+    from estimator.report import table1, table2
+
+    evals, content = evaluate(
+        args.model, args.datasets, args.out, keep_ambiguous=args.keep_ambiguous,
+        progress=not args.quiet,
+    )  # fmt: skip
+    if args.json:
+        print(json.dumps(content, indent=1))
+        return 0
+    summaries = {e.name: summarize([e.metrics]) for e in evals}
+    for e in evals:
+        part = "held-out test images" if e.held_out else "all usable images"
+        print(f"{e.name}: {len(e.files)} {part}")
+    if len(evals) == 1:
+        print(table1(summaries[evals[0].name], f"{evals[0].name}", format="text"))
+    else:
+        print(table2(summaries, format="text"))
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    import json
+    import math
+
+    from estimator.features import load_image
+    from estimator.inference import PoseEstimator
+
+    estimator = PoseEstimator.load(args.model)
+    if not args.json:
+        print("image\tx_m\ty_m\ttheta_deg\tmarkers\tambiguous")
+    for path in args.images:
+        est = estimator.predict(load_image(path))
+        if args.json:
+            print(json.dumps({"image": str(path), "x": est.x, "y": est.y, "theta": est.theta,
+                              "markers": est.markers, "ambiguous": est.ambiguous}))  # fmt: skip
+        else:
+            print(f"{path}\t{est.x:.4f}\t{est.y:.4f}\t{math.degrees(est.theta):.2f}\t"
+                  f"{est.markers}\t{int(est.ambiguous)}")  # fmt: skip
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from estimator.export import export_onnx
+
+    export_onnx(args.model, args.onnx)
+    print(f"wrote {args.onnx}")
+    return 0
 
 
 def _shard(text: str) -> tuple[int, int]:

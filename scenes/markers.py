@@ -27,6 +27,12 @@ def aruco_detector() -> cv2.aruco.ArucoDetector:
     )
 
 
+def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int]:
+    """Sorted IDs of the markers the detector decodes in a grey image."""
+    _, ids, _ = detector.detectMarkers(gray)
+    return [] if ids is None else sorted({int(i) for i in ids.ravel()})
+
+
 def _precise_detector() -> cv2.aruco.ArucoDetector:
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX

@@ -133,3 +133,9 @@ def wrap_angle(a: float) -> float:
     """Angle wrapped to (-pi, pi]."""
     w = math.remainder(a, math.tau)
     return math.pi if w == -math.pi else w
+
+
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """Angles (rad, any shape) wrapped to (-pi, pi], as wrap_angle; NaN stays NaN."""
+    w = np.remainder(np.asarray(a, dtype=float) + math.pi, math.tau) - math.pi
+    return np.where(w == -math.pi, math.pi, w)

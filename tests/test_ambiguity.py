@@ -6,7 +6,8 @@ import cv2
 import pytest
 
 import scenes
-from estimator.ambiguity import AmbiguityJudge, decoded_ids
+from estimator.ambiguity import AmbiguityJudge
+from scenes.markers import decoded_ids
 
 # (stored size, pose): a patch margin of 12 px missed the first three; a stored image larger
 # than the frame decoded markers the frame does not in the last two; at 224×168 the stored

@@ -1,0 +1,122 @@
+"""Regression heads on a backbone's feature map, and the targets they regress.
+
+A head maps a feature map (N, C, h, w) to one target: ``position`` (x, y) or ``orientation``
+(θ as one number, the paper's way, or as (cos θ, sin θ), decoded with atan2 so that 359° and
+1° are neighbours). Targets are scaled for training (`TargetCoding`) and decoded back to the
+design's units (m, rad) by `decode`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from estimator.options import HEADS, TARGETS  # noqa: F401  (TARGETS: re-exported)
+
+
+@dataclass(frozen=True)
+class HeadSpec:
+    """How a head is built.
+
+    kind: ``paper`` (flatten, then dense 4096-4096-1072 each followed by a 0.2 dropout, then
+    a linear output: the paper's Fig. 5), ``spatial`` (a 1×1 convolution to `reduce` channels
+    keeps the map's layout, then one hidden layer of `hidden`), ``pooled`` (global average
+    pooling, then one hidden layer).
+    """
+
+    kind: str = "spatial"
+    reduce: int = 64
+    hidden: int = 256
+    dropout: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.kind not in HEADS:
+            raise ValueError(f"head {self.kind!r}: expected one of {', '.join(HEADS)}")
+
+
+@dataclass(frozen=True)
+class TargetCoding:
+    """How labels become training targets.
+
+    position_scale: x and y are multiplied by it (the paper: 1000, millimetres).
+    angle: ``degrees`` (θ as one number in degrees, the paper's single output) or ``circle``
+    ((cos θ, sin θ)).
+    """
+
+    position_scale: float = 1000.0
+    angle: str = "circle"
+
+    def __post_init__(self) -> None:
+        if self.angle not in ("degrees", "circle"):
+            raise ValueError(f"angle coding {self.angle!r}: expected degrees or circle")
+
+    def outputs(self, target: str) -> int:
+        """Number of network outputs for `target`."""
+        if target == "position":
+            return 2
+        return 2 if self.angle == "circle" else 1
+
+    def encode(self, target: str, poses: torch.Tensor) -> torch.Tensor:
+        """Training targets from poses (N, 3) of (x m, y m, θ rad)."""
+        if target == "position":
+            return poses[:, :2] * self.position_scale
+        if self.angle == "circle":
+            return torch.stack([torch.cos(poses[:, 2]), torch.sin(poses[:, 2])], dim=1)
+        return torch.rad2deg(poses[:, 2:3])
+
+    def decode(self, target: str, out: torch.Tensor) -> torch.Tensor:
+        """Network outputs → (x, y) in m, or θ in rad wrapped to (−π, π] with shape (N,)."""
+        if target == "position":
+            return out / self.position_scale
+        if self.angle == "circle":
+            theta = torch.atan2(out[:, 1], out[:, 0])
+        else:
+            theta = torch.deg2rad(out[:, 0])
+        # atan2 gives [−π, π]; the design's headings are (−π, π].
+        theta = torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
+        return torch.where(theta <= -math.pi, theta + 2 * math.pi, theta)
+
+
+def build_head(spec: HeadSpec, in_shape: tuple[int, int, int], outputs: int) -> nn.Module:
+    """A head for feature maps of shape `in_shape` = (C, h, w) with `outputs` outputs."""
+    c, h, w = in_shape
+    if spec.kind == "paper":
+        layers: list[nn.Module] = [nn.Flatten()]
+        width = c * h * w
+        for units in (4096, 4096, 1072):
+            # ReLU as in VGG16's own dense layers: the paper names no activation for them.
+            layers += [nn.Linear(width, units), nn.ReLU(inplace=True), nn.Dropout(spec.dropout)]
+            width = units
+        layers.append(nn.Linear(width, outputs))
+        return nn.Sequential(*layers)
+    if spec.kind == "spatial":
+        return nn.Sequential(
+            nn.Conv2d(c, spec.reduce, kernel_size=1),
+            nn.BatchNorm2d(spec.reduce),
+            nn.ReLU(inplace=True),
+            nn.Flatten(),
+            nn.Dropout(spec.dropout),
+            nn.Linear(spec.reduce * h * w, spec.hidden),
+            nn.ReLU(inplace=True),
+            nn.Dropout(spec.dropout),
+            nn.Linear(spec.hidden, outputs),
+        )
+    return nn.Sequential(
+        nn.AdaptiveAvgPool2d(1),
+        nn.Flatten(),
+        nn.Linear(c, spec.hidden),
+        nn.ReLU(inplace=True),
+        nn.Dropout(spec.dropout),
+        nn.Linear(spec.hidden, outputs),
+    )
+
+
+def head_spec_from_dict(d: dict) -> HeadSpec:
+    """A HeadSpec from model.json; unknown fields are an error naming them."""
+    unknown = set(d) - set(asdict(HeadSpec()))
+    if unknown:
+        raise ValueError(f"head: unknown fields {sorted(unknown)}")
+    return HeadSpec(**d)

@@ -1,0 +1,146 @@
+"""The model directory (design.md, "Files on disk"): ``weights.pt`` and ``model.json``.
+
+``weights.pt`` is a plain state_dict of the whole pose model (backbone, tail, heads), read with
+``torch.load(..., weights_only=True)``: nothing but tensors is ever unpickled. ``model.json``
+says how to rebuild the network (backbone, head, input size, normalisation, target coding),
+what it was trained on (the dataset, its scene hash, the test split of the saved model) and
+how well it did.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from estimator.backbones import BACKBONES, EfficientNetLite0, VGG16Features
+from estimator.heads import HeadSpec, TargetCoding, head_spec_from_dict
+from estimator.network import PoseHeads, PoseModel, Tail, Trunk, frozen
+
+WEIGHTS = "weights.pt"
+INFO = "model.json"
+KIND = "simtwo-bridge pose model"
+FORMAT_VERSION = 1
+
+
+class ModelError(ValueError):
+    """A model directory that is missing, corrupt, or not one of ours."""
+
+
+@dataclass
+class LoadedModel:
+    """A model read from its directory: the network in eval mode and its description."""
+
+    folder: Path
+    model: PoseModel
+    info: dict[str, Any]
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        """(width, height) px of the images the network takes."""
+        w, h = self.info["network"]["input_size"]
+        return int(w), int(h)
+
+
+def network_info(
+    backbone: str, input_size: tuple[int, int], trunk: Trunk, heads: PoseHeads, head: HeadSpec
+) -> dict[str, Any]:
+    """The ``network`` section of model.json: what `build_model` needs to rebuild it."""
+    return {
+        "backbone": backbone,
+        "preprocessing": BACKBONES[backbone].preprocessing,
+        "input_size": list(input_size),
+        "tail_blocks": trunk.tail_blocks,
+        "head": asdict(head),
+        "joint": heads.joint,
+        "targets": list(heads.targets),
+        "coding": {"position_scale": heads.coding.position_scale, "angle": heads.coding.angle},
+        "feature_shape": list(heads.feature_shape),
+    }
+
+
+def build_model(net: dict[str, Any]) -> PoseModel:
+    """An untrained PoseModel of the architecture `net` (model.json's ``network``)."""
+    name = net["backbone"]
+    if name not in BACKBONES:
+        raise ValueError(f"unknown backbone {name!r}")
+    backbone = EfficientNetLite0() if name == "efficientnet_lite0" else VGG16Features()
+    tail_blocks = int(net["tail_blocks"])
+    trunk = Trunk(backbone, tail_blocks)
+    heads = PoseHeads(
+        Tail(backbone if tail_blocks else None, tail_blocks),
+        head_spec_from_dict(net["head"]),
+        TargetCoding(**net["coding"]),
+        tuple(net["targets"]),
+        tuple(net["feature_shape"]),
+        bool(net["joint"]),
+    )
+    return PoseModel(name, trunk, heads)
+
+
+def save_model(folder: str | Path, model: PoseModel, info: dict[str, Any]) -> Path:
+    """Write `model` and its description into `folder` (created); returns the folder.
+
+    Both files are written under temporary names and renamed, so an interrupted save never
+    leaves a half-written model that looks whole.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / (WEIGHTS + ".tmp")
+    torch.save(model.state_dict(), tmp)
+    os.replace(tmp, folder / WEIGHTS)
+    full = {"kind": KIND, "format": FORMAT_VERSION, **info}
+    tmp = folder / (INFO + ".tmp")
+    tmp.write_text(json.dumps(full, indent=1, allow_nan=False) + "\n")
+    os.replace(tmp, folder / INFO)
+    return folder
+
+
+def read_info(folder: str | Path) -> dict[str, Any]:
+    """model.json, checked to be a simtwo-bridge model description."""
+    path = Path(folder) / INFO
+    if not Path(folder).is_dir():
+        raise ModelError(f"{folder}: no such model directory")
+    try:
+        info = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"{path}: missing; {folder} is not a model directory") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ModelError(f"{path}: not readable as JSON: {e}") from e
+    if not isinstance(info, dict) or info.get("kind") != KIND:
+        raise ModelError(f'{path}: not a {KIND} (no "kind": "{KIND}")')
+    if info.get("format") != FORMAT_VERSION:
+        raise ModelError(f"{path}: format {info.get('format')!r}, expected {FORMAT_VERSION}")
+    if not isinstance(info.get("network"), dict):
+        raise ModelError(f'{path}: no "network" section')
+    return info
+
+
+def load_model(folder: str | Path) -> LoadedModel:
+    """The model in `folder`, in eval mode with gradients off; ModelError if it does not load."""
+    folder = Path(folder)
+    info = read_info(folder)
+    try:
+        model = build_model(info["network"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ModelError(f'{folder / INFO}: bad "network" section: {e!r}') from e
+    path = folder / WEIGHTS
+    if not path.is_file():
+        raise ModelError(f"{path}: missing")
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+    except Exception as e:
+        # Corrupt archives and refused pickles surface as many exception types.
+        raise ModelError(f"{path}: not a readable state_dict ({type(e).__name__}: {e})") from e
+    if not isinstance(state, dict):
+        raise ModelError(f"{path}: holds a {type(state).__name__}, not a state_dict")
+    try:
+        model.load_state_dict(state, strict=True)
+    except RuntimeError as e:
+        first = str(e).splitlines()[0:3]
+        raise ModelError(f"{path}: does not fit {folder / INFO}: {' '.join(first)}") from e
+    return LoadedModel(folder, frozen(model), info)

@@ -1,0 +1,153 @@
+"""The pose network: a frozen backbone trunk, an optional trainable tail, and the heads.
+
+The trunk is the part of the backbone that never trains; its output is what the feature
+cache stores. The tail (the last backbone blocks, for ``--finetune``) and the heads train on
+cached trunk features. At inference one trunk pass serves every head.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from estimator.backbones import EfficientNetLite0
+from estimator.heads import HeadSpec, TargetCoding, build_head
+
+# Normalisation as affine maps of RGB values in [0, 255], with the channel order the backbone
+# expects; the same numbers as backbones.preprocess_*, here as graph operations for ONNX.
+_INPUT_MAPS = {
+    "efficientnet_lite0": ((0, 1, 2), (127.0, 127.0, 127.0), 128.0),
+    "vgg16": ((2, 1, 0), (103.939, 116.779, 123.68), 1.0),
+}
+
+
+class Trunk(nn.Module):
+    """The frozen front of a backbone: preprocessed N×3×H×W → the features the cache holds.
+
+    `tail_blocks` > 0 stops before the last that many EfficientNet blocks (and the head conv);
+    0 runs the whole backbone.
+    """
+
+    def __init__(self, backbone: nn.Module, tail_blocks: int) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.tail_blocks = tail_blocks
+        if tail_blocks and not isinstance(backbone, EfficientNetLite0):
+            raise ValueError("fine-tuning is available for efficientnet_lite0 only")
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b = self.backbone
+        if self.tail_blocks == 0:
+            return b(x)
+        assert isinstance(b, EfficientNetLite0)
+        x = F.relu6(b._bn0(b._conv_stem(x)))
+        for block in b._blocks[: len(b._blocks) - self.tail_blocks]:
+            x = block(x)
+        return x
+
+
+class Tail(nn.Module):
+    """The trainable end of an EfficientNet-Lite0: its last blocks and head conv (or nothing)."""
+
+    def __init__(self, backbone: nn.Module | None, tail_blocks: int) -> None:
+        super().__init__()
+        self.tail_blocks = tail_blocks
+        if tail_blocks:
+            assert isinstance(backbone, EfficientNetLite0)
+            n = len(backbone._blocks)
+            self.blocks = nn.ModuleList(backbone._blocks[n - tail_blocks :])
+            self.conv_head = backbone._conv_head
+            self.bn = backbone._bn1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.tail_blocks:
+            return x
+        for block in self.blocks:
+            x = block(x)
+        return F.relu6(self.bn(self.conv_head(x)))
+
+
+class PoseHeads(nn.Module):
+    """Tail plus heads: trunk features → decoded targets.
+
+    `joint` gives one head whose outputs are the position's then the orientation's; otherwise
+    one head per target (the paper's two separate models).
+    """
+
+    def __init__(
+        self,
+        tail: Tail,
+        head: HeadSpec,
+        coding: TargetCoding,
+        targets: tuple[str, ...],
+        feature_shape: tuple[int, int, int],
+        joint: bool,
+    ) -> None:
+        super().__init__()
+        self.tail = tail
+        self.coding = coding
+        self.targets = targets
+        self.joint = joint
+        self.feature_shape = tuple(feature_shape)
+        self.widths = [coding.outputs(t) for t in targets]
+        if joint:
+            self.heads = nn.ModuleDict({"joint": build_head(head, feature_shape, sum(self.widths))})
+        else:
+            pairs = zip(targets, self.widths, strict=True)
+            self.heads = nn.ModuleDict({t: build_head(head, feature_shape, w) for t, w in pairs})
+
+    def raw(self, features: torch.Tensor, only: str | None = None) -> dict[str, torch.Tensor]:
+        """Coded outputs per target (training units), from trunk features."""
+        f = self.tail(features)
+        if self.joint:
+            parts = torch.split(self.heads["joint"](f), self.widths, dim=1)
+            return dict(zip(self.targets, parts, strict=True))
+        targets = self.targets if only is None else (only,)
+        return {t: self.heads[t](f) for t in targets}
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """Trunk features → (N, 3) poses (x m, y m, θ rad); absent targets are NaN."""
+        out = self.raw(features)
+        n = features.shape[0]
+        pose = torch.full((n, 3), math.nan, dtype=features.dtype, device=features.device)
+        if "position" in out:
+            pose[:, :2] = self.coding.decode("position", out["position"])
+        if "orientation" in out:
+            pose[:, 2] = self.coding.decode("orientation", out["orientation"])
+        return pose
+
+
+class PoseModel(nn.Module):
+    """The whole pose model: RGB values → pose, for inference and ONNX export.
+
+    Input: float32 N×H×W×3, RGB in [0, 255], row 0 at the top (the design's image convention,
+    as floats). Output: float32 N×3, (x m, y m, θ rad in (−π, π]) in SimTwo's world frame.
+    """
+
+    def __init__(self, backbone_name: str, trunk: Trunk, heads: PoseHeads) -> None:
+        super().__init__()
+        order, mean, scale = _INPUT_MAPS[backbone_name]
+        self.register_buffer("order", torch.tensor(order), persistent=False)
+        self.register_buffer("mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
+        self.scale = scale
+        self.trunk = trunk
+        self.heads = heads
+
+    def preprocess(self, rgb: torch.Tensor) -> torch.Tensor:
+        """N×H×W×3 RGB floats → the backbone's N×3×H×W input."""
+        # Contiguous NCHW: convolutions on the permuted view run several times slower.
+        x = rgb.permute(0, 3, 1, 2)[:, self.order].contiguous()
+        return (x - self.mean) / self.scale
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        return self.heads(self.trunk(self.preprocess(rgb)))
+
+
+def frozen(module: nn.Module) -> nn.Module:
+    """`module` with gradients off and in eval mode (batch norms keep ImageNet statistics)."""
+    for p in module.parameters():
+        p.requires_grad_(False)
+    return module.eval()

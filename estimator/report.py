@@ -1,0 +1,427 @@
+"""Evaluation reports: the reference paper's Table 1 and Table 2, plots, and `report.md`.
+
+Tables come as Markdown (`format="markdown"`) or as aligned plain text for the terminal
+(`format="text"`). Units follow the paper: x, y in metres, theta in degrees. Plots are PNGs
+drawn with matplotlib's Agg canvas on standalone figures (no pyplot state, nothing to close).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from estimator.metrics import (
+    COMPONENTS,
+    GROSS_POS_M,
+    GROSS_THETA_DEG,
+    Summary,
+    check_poses,
+    heading_errors,
+    jsonable,
+    position_errors,
+)
+
+Format = Literal["markdown", "text"]
+Summaries = Summary | Mapping[str, Summary]
+ExtraRows = Mapping[str, Mapping[str, "tuple[float, float] | float"]]
+
+PRED_VS_TRUE_PNG = "pred_vs_true.png"
+ERROR_HEATMAP_PNG = "error_heatmap.png"
+THETA_HISTOGRAM_PNG = "theta_errors.png"
+DEFAULT_NAME = "test"  # the name a lone Summary gets in metrics_json
+
+_NAMES = {"mae": "MAE", "rmse": "RMSE", "nrmse": "NRMSE", "r2": "R²"}
+_SYMBOL = {"x": "x", "y": "y", "theta": "θ"}
+_UNIT = {"x": " [m]", "y": " [m]", "theta": " [°]"}
+# Decimals as the paper prints them: Table 1, and Table 2 (which gives NRMSE more digits).
+_DECIMALS_T1 = {"mae": (4, 4, 2), "rmse": (4, 4, 2), "nrmse": (3, 3, 3), "r2": (3, 3, 3)}
+_DECIMALS_T2 = {"mae": (4, 4, 2), "rmse": (4, 4, 2), "nrmse": (4, 4, 2), "r2": (3, 3, 3)}
+_DPI = 110
+_HEATMAP_BINS = 40  # bins along the longer side of the extent
+
+
+def table1(summary: Summary, title: str, format: Format = "markdown") -> str:
+    """The paper's Table 1: MAE, RMSE, NRMSE, R² of x [m], y [m], θ [°]; rows Avg., Std. Dev."""
+    cols: list[tuple[str, str]] = [("", "")]
+    avg, std = ["Avg."], ["Std. Dev."]
+    for metric, decimals in _DECIMALS_T1.items():
+        for comp, d in zip(COMPONENTS, decimals, strict=True):
+            unit = _UNIT[comp] if metric in ("mae", "rmse") else ""
+            cols.append((_NAMES[metric], _SYMBOL[comp] + unit))
+            m, s = summary.stat(f"{comp}.{metric}")
+            avg.append(_num(m, d))
+            std.append(_num(s, d))
+    return _titled(title, _render(cols, [avg, std], format, label_cols=1), format)
+
+
+def table2(
+    summaries: Mapping[str, Summary],
+    extra_rows: ExtraRows | None = None,
+    format: Format = "markdown",
+    title: str = "",
+) -> str:
+    """The paper's Table 2: a column pair (Avg., Std. Dev.) per dataset, a row per metric.
+
+    Rows are MAE, RMSE, NRMSE, R² of x, y (m) and θ (°), then `extra_rows`, each a name such
+    as "Quantity of images" or "Inference time [ms]" mapping dataset names to (avg, std) or a
+    bare value (std left blank); integers print without decimals, other values with two, a
+    dataset missing from a row leaves its cells blank.
+    """
+    names = list(summaries)
+    cols = [("", ""), ("", "")]
+    for name in names:
+        cols += [(name, "Avg."), (name, "Std. Dev.")]
+    rows = []
+    for metric, decimals in _DECIMALS_T2.items():
+        for i, (comp, d) in enumerate(zip(COMPONENTS, decimals, strict=True)):
+            unit = _UNIT[comp] if metric in ("mae", "rmse") else ""
+            row = [_NAMES[metric] if i == 0 else "", _SYMBOL[comp] + unit]
+            for name in names:
+                m, s = summaries[name].stat(f"{comp}.{metric}")
+                row += [_num(m, d), _num(s, d)]
+            rows.append(row)
+    for label, values in (extra_rows or {}).items():
+        row = [label, ""]
+        for name in names:
+            row += list(_extra_cells(values.get(name)))
+        rows.append(row)
+    return _titled(title, _render(cols, rows, format, label_cols=2), format)
+
+
+def extras_table(summaries: Summaries, format: Format = "markdown") -> str:
+    """Robust error summaries per dataset, "avg ± std" over repetitions.
+
+    Columns: median and 95th percentile of the position error (mm) and of the absolute heading
+    error (°), and the share of gross errors (position > 0.1 m or |θ| > 10°, in %).
+    """
+    named = _named(summaries)
+    cols = [
+        ("", ""),
+        ("position error [mm]", "median"),
+        ("position error [mm]", "p95"),
+        ("abs. θ error [°]", "median"),
+        ("abs. θ error [°]", "p95"),
+        ("gross errors [%]", ""),
+    ]
+    rows = []
+    for name, s in named.items():
+        row = [name]
+        for key, scale, d in (
+            ("p50_pos_m", 1e3, 1),
+            ("p95_pos_m", 1e3, 1),
+            ("p50_theta_deg", 1.0, 2),
+            ("p95_theta_deg", 1.0, 2),
+            ("gross_frac", 1e2, 2),
+        ):
+            m, sd = s.stat(key)
+            row.append(f"{_num(m * scale, d)} ± {_num(sd * scale, d)}")
+        rows.append(row)
+    return _render(cols, rows, format, label_cols=1)
+
+
+def metrics_json(summaries: Summaries, runs_info: Mapping[str, Any] | None = None) -> dict:
+    """The content of `metrics.json`: {"summaries": {name: Summary.to_dict()}, "runs_info"}.
+
+    A lone Summary is stored under the name "test". Non-finite numbers become null, so the
+    result passes `json.dumps(..., allow_nan=False)`.
+    """
+    return {
+        "summaries": {name: s.to_dict() for name, s in _named(summaries).items()},
+        "runs_info": jsonable(dict(runs_info or {})),
+    }
+
+
+def plot_pred_vs_true(true: np.ndarray, pred: np.ndarray, path: str | Path) -> Path:
+    """Predicted against true x [m], y [m], θ [°], three panels with the diagonal; a PNG.
+
+    Poses are (N, 3) arrays of (x m, y m, theta rad). Predicted θ is drawn at true θ plus the
+    wrapped error, the value nearest the true one, so a 359° vs 1° miss sits by the diagonal.
+    """
+    t, p = _nonempty(true, pred)
+    th_true = np.degrees(t[:, 2])
+    th_pred = th_true + heading_errors(t, p)
+    panels = [
+        (t[:, 0], p[:, 0], "x [m]"),
+        (t[:, 1], p[:, 1], "y [m]"),
+        (th_true, th_pred, "θ [°]"),
+    ]
+    fig = Figure(figsize=(12, 4.2), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    marker = max(0.5, min(8.0, 2000.0 / len(t)))  # smaller dots for larger test sets
+    for ax, (a, b, label) in zip(fig.subplots(1, 3), panels, strict=True):
+        lo = float(min(a.min(), b.min()))
+        hi = float(max(a.max(), b.max()))
+        pad = 0.02 * (hi - lo) or 0.01
+        ax.plot([lo - pad, hi + pad], [lo - pad, hi + pad], color="0.4", lw=1, zorder=1)
+        ax.scatter(a, b, s=marker, alpha=0.5, lw=0, color="tab:blue", zorder=2, rasterized=True)
+        ax.set_xlim(lo - pad, hi + pad)
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"true {label}")
+        ax.set_ylabel(f"predicted {label}")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Predicted vs true pose (n = {len(t)})")
+    return _save(fig, path)
+
+
+def plot_error_heatmap(
+    true: np.ndarray,
+    pred: np.ndarray,
+    path: str | Path,
+    field_extent: tuple[float, float, float, float] | None = None,
+) -> Path:
+    """Mean Euclidean position error (mm) binned by true (x, y), as a heat map; a PNG.
+
+    Bins are about square: some 40 along the longer side of the extent, and never smaller
+    than the spacing of the true positions when they lie on a grid (so a coarse grid leaves no
+    empty stripes). The extent is `field_extent` = (x0, x1, y0, y1) in metres, poses outside it
+    left out; when None, the true positions' extent padded by half a bin, so a grid's spots sit
+    at bin centres. Empty bins are blank. Axes in metres, equal aspect.
+    """
+    t, p = _nonempty(true, pred)
+    err_mm = position_errors(t, p) * 1e3
+    tx, ty = t[:, 0], t[:, 1]
+    if field_extent is None:
+        x0, x1, y0, y1 = float(tx.min()), float(tx.max()), float(ty.min()), float(ty.max())
+    else:
+        x0, x1, y0, y1 = (float(v) for v in field_extent)
+    # A single spot still gets one bin of 1 cm.
+    size = max(max(x1 - x0, y1 - y0) / _HEATMAP_BINS, _grid_step(tx), _grid_step(ty)) or 0.01
+    xe = _edges(x0, x1, size, padded=field_extent is None)
+    ye = _edges(y0, y1, size, padded=field_extent is None)
+    counts, _, _ = np.histogram2d(t[:, 0], t[:, 1], bins=(xe, ye))
+    sums, _, _ = np.histogram2d(t[:, 0], t[:, 1], bins=(xe, ye), weights=err_mm)
+    mean = np.full(counts.shape, np.nan)
+    np.divide(sums, counts, out=mean, where=counts > 0)
+    shown = np.ma.masked_invalid(mean.T)  # rows are y for pcolormesh
+    vmax = float(shown.max()) if shown.count() else 1.0
+
+    aspect = (ye[-1] - ye[0]) / (xe[-1] - xe[0])
+    fig = Figure(figsize=(8, min(10.0, max(3.0, 7 * aspect + 1))), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    mesh = ax.pcolormesh(xe, ye, shown, cmap="viridis", vmin=0.0, vmax=vmax or 1.0)
+    fig.colorbar(mesh, ax=ax, label="mean position error [mm]", shrink=0.9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    bins = f"{(xe[1] - xe[0]) * 1e3:.3g} × {(ye[1] - ye[0]) * 1e3:.3g} mm bins"
+    ax.set_title(f"Position error by true position ({bins}, n = {len(t)})")
+    return _save(fig, path)
+
+
+def plot_theta_histogram(
+    true: np.ndarray, pred: np.ndarray, path: str | Path, log: bool = True
+) -> Path:
+    """Histogram of signed wrapped heading errors (°) over (−180, 180]; a PNG.
+
+    `log` puts the counts on a log axis, so the tail of gross errors shows beside the peak.
+    """
+    t, p = _nonempty(true, pred)
+    err = heading_errors(t, p)
+    fig = Figure(figsize=(8, 4.5), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.hist(err, bins=np.linspace(-180.0, 180.0, 181), histtype="stepfilled", color="tab:blue")
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(np.arange(-180, 181, 45))
+    ax.set_xlabel("heading error, predicted − true [°]")
+    ax.set_ylabel("images")
+    gross = float(np.mean(np.abs(err) > GROSS_THETA_DEG)) * 100
+    ax.set_title(
+        f"Heading errors (n = {len(t)}; median |e| {np.median(np.abs(err)):.2f}°, "
+        f"{gross:.1f}% beyond ±{GROSS_THETA_DEG:g}°)"
+    )
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def write_report(
+    out_dir: str | Path,
+    title: str,
+    summaries: Summaries,
+    runs_info: Mapping[str, Any] | None,
+    true: np.ndarray | None,
+    pred: np.ndarray | None,
+    extra_rows: ExtraRows | None = None,
+    field_extent: tuple[float, float, float, float] | None = None,
+) -> Path:
+    """Write `report.md` and its plots into `out_dir` (created); return the report's path.
+
+    - `summaries`: one Summary (or a mapping with one entry) gives the paper's Table 1; several,
+      keyed by dataset name, give Table 2.
+    - `runs_info`: facts about the runs (dataset, model, seeds, split sizes, ...), listed as
+      "key: value" lines; None for none.
+    - `true`, `pred`: (N, 3) poses (x m, y m, theta rad) of one test set, e.g. the first
+      repetition's, for the three plots (pred_vs_true.png, error_heatmap.png,
+      theta_errors.png); None to write no plots.
+    - `extra_rows`: as table2's (training and inference times, image counts); below Table 1
+      they become a table of their own.
+    - `field_extent`: (x0, x1, y0, y1) in metres for the heat map; None for the data's extent.
+
+    `metrics.json` is not written here: see metrics_json.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    named = _named(summaries)
+    lines = [f"# {title}", ""]
+    if len(named) == 1:
+        (s,) = named.values()
+        runs = s.repetitions
+        lines += [table1(s, f"Results over {runs} repetition{'s' * (runs != 1)}"), ""]
+        if extra_rows:
+            lines += [_extras_alone(extra_rows), ""]
+    else:
+        lines += [table2(named, extra_rows, title="Results per dataset"), ""]
+    lines += [
+        "Avg. and Std. Dev. are over repetitions (sample std, 0 for one run). x, y in metres, "
+        "θ in degrees; θ errors are taken on the circle, and θ's R² uses deviations from the "
+        "circular mean.",
+        "",
+        "## Error distribution",
+        "",
+        extras_table(named),
+        "",
+        f"Gross errors: position error > {GROSS_POS_M * 1e3:g} mm or |θ error| > "
+        f"{GROSS_THETA_DEG:g}°.",
+        "",
+    ]
+    if runs_info:
+        lines += ["## Runs", ""]
+        lines += [f"- {k}: {_info(v)}" for k, v in runs_info.items()]
+        lines.append("")
+    if true is not None and pred is not None:
+        plot_pred_vs_true(true, pred, out / PRED_VS_TRUE_PNG)
+        plot_error_heatmap(true, pred, out / ERROR_HEATMAP_PNG, field_extent)
+        plot_theta_histogram(true, pred, out / THETA_HISTOGRAM_PNG)
+        lines += [
+            "## Plots",
+            "",
+            f"From one test set ({len(true)} images).",
+            "",
+            f"![Predicted vs true]({PRED_VS_TRUE_PNG})",
+            "",
+            f"![Position error over the field]({ERROR_HEATMAP_PNG})",
+            "",
+            f"![Heading errors]({THETA_HISTOGRAM_PNG})",
+            "",
+        ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _grid_step(v: np.ndarray) -> float:
+    """Spacing (m) of the values when they lie on a grid (each repeats), else 0."""
+    u = np.unique(np.round(v, 6))  # to the micrometre: grid coordinates carry rounding noise
+    if len(u) < 2 or len(u) > len(v) / 2:
+        return 0.0
+    return float(np.min(np.diff(u)))
+
+
+def _edges(lo: float, hi: float, size: float, padded: bool) -> np.ndarray:
+    """Bin edges over [lo, hi], bins near `size`; `padded` centres the end bins on lo and hi."""
+    if not padded:
+        return np.linspace(lo, hi, max(1, round((hi - lo) / size)) + 1)
+    n = max(1, round((hi - lo) / size) + 1)
+    w = (hi - lo) / (n - 1) if n > 1 else size
+    return lo - w / 2 + w * np.arange(n + 1)
+
+
+def _extras_alone(extra_rows: ExtraRows) -> str:
+    cols = [("", ""), ("", "Avg."), ("", "Std. Dev.")]
+    rows = [[label, *_extra_cells(next(iter(v.values()), None))] for label, v in extra_rows.items()]
+    return _render(cols, rows, "markdown", label_cols=1)
+
+
+def _extra_cells(value: tuple[float, float] | float | None) -> tuple[str, str]:
+    if value is None:
+        return "", ""
+    m, s = value if isinstance(value, (tuple, list)) else (value, None)
+    return _value(m), "" if s is None else _value(s)
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return _num(float(v), 2)
+    return str(v)
+
+
+def _num(v: float, decimals: int) -> str:
+    return f"{v:.{decimals}f}" if math.isfinite(v) else "n/a"
+
+
+def _info(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_info(x) for x in v)
+    if isinstance(v, Mapping):
+        return ", ".join(f"{k} {_info(x)}" for k, x in v.items())
+    return str(v)
+
+
+def _named(summaries: Summaries) -> dict[str, Summary]:
+    return {DEFAULT_NAME: summaries} if isinstance(summaries, Summary) else dict(summaries)
+
+
+def _nonempty(true: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    t, p = check_poses(true, pred)
+    if len(t) == 0:
+        raise ValueError("nothing to plot: no poses")
+    return t, p
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format="png")
+    return path
+
+
+def _titled(title: str, table: str, format: Format) -> str:
+    if not title:
+        return table
+    return f"**{title}**\n\n{table}" if format == "markdown" else f"{title}\n\n{table}"
+
+
+def _render(
+    cols: list[tuple[str, str]], rows: list[list[str]], format: Format, label_cols: int
+) -> str:
+    """A table from (group, name) column headings and rows of cells.
+
+    Markdown has one heading row, "group name"; text has two, the group written once over its
+    columns, and right-aligns the number columns.
+    """
+    if format == "markdown":
+        head = [f"{g} {n}".strip() for g, n in cols]
+        align = [":--"] * label_cols + ["--:"] * (len(cols) - label_cols)
+        lines = [head, align, *rows]
+        return "\n".join("| " + " | ".join(cells) + " |" for cells in lines)
+    if format != "text":
+        raise ValueError(f"format must be 'markdown' or 'text', not {format!r}")
+    groups = [g if i == 0 or g != cols[i - 1][0] else "" for i, (g, _) in enumerate(cols)]
+    names = [n for _, n in cols]
+    table = [groups, names, *rows]
+    widths = [max(len(r[i]) for r in table) for i in range(len(cols))]
+    out = []
+    for r, cells in enumerate(table):
+        parts = []
+        for i, c in enumerate(cells):
+            if r == 0 or i < label_cols:
+                parts.append(c.ljust(widths[i]))
+            else:
+                parts.append(c.rjust(widths[i]))
+        out.append("  ".join(parts).rstrip())
+    rule = "  ".join("-" * w for w in widths)
+    return "\n".join([out[0], out[1], rule, *out[2:]])

@@ -1,0 +1,340 @@
+"""Training the pose heads on cached trunk features, with the paper's protocol.
+
+The protocol (paper §3.3): split the usable images 80/10/10 into train, validation and test;
+train with Adam, reducing the learning rate on a plateau of the validation MAE and stopping
+early when it no longer improves; measure on the test part; repeat with new random splits and
+report mean ± std. The model of the first repetition is the one saved.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from estimator.backbones import build_backbone, packaged_lite0_path
+from estimator.dataset import Dataset, open_dataset
+from estimator.features import TrunkKey, file_sha256, trunk_features
+from estimator.heads import HeadSpec, TargetCoding
+from estimator.metrics import PoseMetrics, heading_errors, pose_metrics
+from estimator.network import PoseHeads, Tail, Trunk, frozen
+from estimator.options import LOSSES, TARGETS
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on (recorded in model.json).
+
+    input_size: (width, height) px the images are resized to, None for as stored.
+    joint: one head for all targets (one backbone pass, one model) instead of one per target.
+    loss: ``mse`` on the coded targets, or ``huber`` (quadratic up to 1 cm or 1°, linear
+    beyond, so a few gross errors do not dominate).
+    tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
+    backbone frozen.
+    """
+
+    preset: str = "default"
+    backbone: str = "efficientnet_lite0"
+    weights: str | None = None
+    input_size: tuple[int, int] | None = None
+    head: HeadSpec = field(default_factory=HeadSpec)
+    coding: TargetCoding = field(default_factory=TargetCoding)
+    targets: tuple[str, ...] = TARGETS
+    joint: bool = True
+    loss: str = "huber"
+    lr: float = 1e-3
+    batch_size: int = 64
+    max_epochs: int = 200
+    early_stop: int = 10
+    plateau_factor: float = 0.8
+    plateau_patience: int = 3
+    min_lr: float = 1e-8
+    split: tuple[float, float, float] = (0.8, 0.1, 0.1)
+    repeats: int = 3
+    seed: int = 0
+    tail_blocks: int = 0
+    keep_ambiguous: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss {self.loss!r}: expected one of {', '.join(LOSSES)}")
+        bad = [t for t in self.targets if t not in TARGETS]
+        if bad or not self.targets:
+            raise ValueError(f"targets {self.targets}: expected some of {', '.join(TARGETS)}")
+        if self.repeats < 1:
+            raise ValueError(f"repeats {self.repeats}: expected at least 1")
+        if abs(sum(self.split) - 1) > 1e-9 or min(self.split) <= 0:
+            raise ValueError(f"split {self.split}: expected three positive fractions summing to 1")
+        if self.tail_blocks and not self.joint:
+            raise ValueError("fine-tuning trains one shared tail: it needs a joint head")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["input_size"] = list(self.input_size) if self.input_size else None
+        d["targets"] = list(self.targets)
+        d["split"] = list(self.split)
+        return d
+
+
+PRESET_CONFIGS: dict[str, TrainConfig] = {
+    # The paper's models: VGG16's convolutions frozen, the 4096-4096-1072 head, one model per
+    # target, x and y in millimetres, θ as one number (degrees: the unit it is reported in),
+    # Keras' defaults where the paper names none (MSE loss, batch 32, input 224×224).
+    "paper": TrainConfig(
+        preset="paper",
+        backbone="vgg16",
+        input_size=(224, 224),
+        head=HeadSpec(kind="paper", dropout=0.2),
+        coding=TargetCoding(position_scale=1000.0, angle="degrees"),
+        joint=False,
+        loss="mse",
+        lr=5e-4,
+        batch_size=32,
+    ),
+    # EfficientNet-Lite0 features with their spatial layout, one head for the whole pose,
+    # θ on the circle, positions in centimetres, a loss robust to gross errors.
+    "default": TrainConfig(),
+}
+
+
+@dataclass
+class FitResult:
+    """One model's training: epochs run, seconds, and the per-epoch history."""
+
+    targets: tuple[str, ...]
+    epochs: int
+    best_epoch: int
+    seconds: float
+    history: list[dict] = field(default_factory=list)
+
+
+@dataclass
+class Repetition:
+    """One repetition of the protocol: its split, models, and test metrics."""
+
+    seed: int
+    train: np.ndarray
+    val: np.ndarray
+    test: np.ndarray
+    heads: PoseHeads
+    fits: list[FitResult]
+    metrics: PoseMetrics
+    test_pred: np.ndarray
+
+
+@dataclass
+class TrainResult:
+    """A finished training: the data used, the repetitions, the trunk and its key."""
+
+    config: TrainConfig
+    dataset: Dataset
+    files: list[str]
+    poses: np.ndarray
+    trunk: Trunk
+    key: TrunkKey
+    repetitions: list[Repetition]
+
+
+def resolve_config(preset: str, **overrides) -> TrainConfig:
+    """The preset's configuration with the given fields replaced (None values ignored)."""
+    try:
+        base = PRESET_CONFIGS[preset]
+    except KeyError:
+        known = ", ".join(PRESET_CONFIGS)
+        raise ValueError(f"preset {preset!r}: expected one of {known}") from None
+    return replace(base, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def weights_path(config: TrainConfig) -> Path:
+    """The backbone weights file the configuration uses."""
+    if config.weights is not None:
+        return Path(config.weights)
+    if config.backbone == "efficientnet_lite0":
+        return packaged_lite0_path()
+    # build_backbone says what to do about the missing file.
+    build_backbone(config.backbone, None)
+    raise AssertionError("unreachable")
+
+
+def train(
+    dataset: str | Path | Dataset,
+    config: TrainConfig,
+    *,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> TrainResult:
+    """Run the protocol on a dataset directory; nothing is written but the feature cache.
+
+    Poses are (x m, y m, θ rad) in SimTwo's world frame; see `modeldir.save_model` to keep
+    the result.
+    """
+    ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
+    rows = ds.training_rows(config.keep_ambiguous)
+    if len(rows) < 10:
+        raise ValueError(f"{ds.folder}: {len(rows)} usable images; at least 10 are needed")
+    files = [r.file for r in rows]
+    poses = np.array([(r.x, r.y, r.theta) for r in rows], dtype=np.float64)
+    wpath = weights_path(config)
+    backbone = build_backbone(config.backbone, wpath)
+    trunk = frozen(Trunk(backbone, config.tail_blocks))
+    size = config.input_size or (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    key = TrunkKey(config.backbone, file_sha256(wpath), tuple(size), config.tail_blocks)
+    log(f"{ds.folder}: {len(rows)} images; features of {config.backbone}")
+    feats = torch.from_numpy(np.array(trunk_features(ds, files, trunk, key, progress=progress)))
+    shape = tuple(feats.shape[1:])
+    reps = []
+    for r in range(config.repeats):
+        seed = config.seed + r
+        tr, va, te = split_indices(len(rows), config.split, seed)
+        torch.manual_seed(seed)
+        tail = Tail(copy.deepcopy(backbone) if config.tail_blocks else None, config.tail_blocks)
+        for p in tail.parameters():
+            p.requires_grad_(True)  # the copy of the frozen backbone had them off
+        feature_shape = _tail_output_shape(tail, shape)
+        heads = PoseHeads(
+            tail, config.head, config.coding, config.targets, feature_shape, config.joint
+        )
+        groups = [config.targets] if config.joint else [(t,) for t in config.targets]
+        fits = []
+        for group in groups:
+            desc = f"repeat {r + 1}/{config.repeats} {'+'.join(group)}"
+            fits.append(fit(heads, group, feats, poses, tr, va, config, desc, progress))
+        pred = predict_features(heads, feats[te])
+        m = pose_metrics(poses[te], pred)
+        log(
+            f"repeat {r + 1}/{config.repeats}: test MAE x {m.x.mae * 1000:.1f} mm, "
+            f"y {m.y.mae * 1000:.1f} mm, θ {m.theta.mae:.2f}°"
+            + "".join(f"; {'+'.join(f.targets)} {f.epochs} epochs {f.seconds:.0f} s" for f in fits)
+        )
+        reps.append(Repetition(seed, tr, va, te, heads, fits, m, pred))
+    return TrainResult(config, ds, files, poses, trunk, key, reps)
+
+
+def split_indices(
+    n: int, fractions: tuple[float, float, float], seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random split of range(n) into train, validation and test parts by `fractions`."""
+    order = np.random.default_rng(seed).permutation(n)
+    n_val = max(1, round(n * fractions[1]))
+    n_test = max(1, round(n * fractions[2]))
+    n_train = n - n_val - n_test
+    if n_train < 1:
+        raise ValueError(f"{n} images cannot be split {fractions}")
+    return order[:n_train], order[n_train : n_train + n_val], order[n_train + n_val :]
+
+
+def _tail_output_shape(tail: Tail, trunk_shape: tuple[int, ...]) -> tuple[int, int, int]:
+    with torch.inference_mode():
+        c, h, w = tail(torch.zeros(1, *trunk_shape)).shape[1:]
+    return int(c), int(h), int(w)
+
+
+def _loss(config: TrainConfig, target: str, out: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    residual = out - goal
+    if config.loss == "mse":
+        return residual.pow(2).mean()
+    # Residuals in comparable units, ≈ cm (position) and ≈ degrees (cos θ, sin θ × 180/π), so
+    # one threshold of 1 means 1 cm or 1°.
+    if target == "position":
+        residual = residual * (100.0 / config.coding.position_scale)
+    elif config.coding.angle == "circle":
+        residual = residual * (180.0 / math.pi)
+    return torch.nn.functional.huber_loss(residual, torch.zeros_like(residual), delta=1.0)
+
+
+def fit(
+    heads: PoseHeads,
+    targets: tuple[str, ...],
+    feats: torch.Tensor,
+    poses: np.ndarray,
+    train_idx: np.ndarray,
+    val_idx: np.ndarray,
+    config: TrainConfig,
+    desc: str = "train",
+    progress: bool = True,
+) -> FitResult:
+    """Train the tail and the heads of `targets` in place; the best validation epoch is kept.
+
+    The monitor is the validation MAE in mm for position and in degrees (on the circle) for
+    orientation, summed when training both at once.
+    """
+    start = time.perf_counter()
+    only = None if heads.joint else targets[0]
+    names = ["joint"] if heads.joint else list(targets)
+    modules = [heads.tail] + [heads.heads[n] for n in names]
+    params = [p for m in modules for p in m.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=config.lr)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        opt,
+        mode="min",
+        factor=config.plateau_factor,
+        patience=config.plateau_patience,
+        min_lr=config.min_lr,
+    )
+    poses_t = torch.from_numpy(poses).float()
+    goals = {t: heads.coding.encode(t, poses_t) for t in targets}
+    gen = torch.Generator().manual_seed(int(train_idx[0]) if len(train_idx) else 0)
+    best, best_state, best_epoch, history = math.inf, None, 0, []
+    bar = tqdm(range(config.max_epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
+    for epoch in bar:
+        for m in modules:
+            m.train()
+        heads.tail.eval()  # fine-tuned blocks keep their ImageNet batch-norm statistics
+        order = torch.from_numpy(train_idx)[torch.randperm(len(train_idx), generator=gen)]
+        total, count = 0.0, 0
+        for i in range(0, len(order), config.batch_size):
+            idx = order[i : i + config.batch_size]
+            if len(idx) < 2 and i:
+                continue  # a batch of one cannot go through the heads' batch norm
+            out = heads.raw(feats[idx].float(), only)
+            loss = sum(_loss(config, t, out[t], goals[t][idx]) for t in targets)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+            count += len(idx)
+        monitor = _val_mae(heads, targets, feats[torch.from_numpy(val_idx)], poses[val_idx])
+        sched.step(monitor)
+        history.append(
+            {"epoch": epoch + 1, "loss": total / max(count, 1), "val_mae": monitor,
+             "lr": opt.param_groups[0]["lr"]}
+        )  # fmt: skip
+        bar.set_postfix(val_mae=f"{monitor:.2f}")
+        if monitor < best:
+            best, best_epoch = monitor, epoch + 1
+            best_state = copy.deepcopy([m.state_dict() for m in modules])
+        elif epoch + 1 - best_epoch >= config.early_stop:
+            break
+    if best_state is not None:
+        for m, s in zip(modules, best_state, strict=True):
+            m.load_state_dict(s)
+    for m in modules:
+        m.eval()
+    return FitResult(targets, len(history), best_epoch, time.perf_counter() - start, history)
+
+
+@torch.inference_mode()
+def predict_features(heads: PoseHeads, feats: torch.Tensor, batch: int = 512) -> np.ndarray:
+    """Poses (N, 3) (x m, y m, θ rad) from trunk features (N, C, h, w); heads in eval mode."""
+    heads.eval()
+    parts = [heads(feats[i : i + batch].float()) for i in range(0, len(feats), batch)]
+    return torch.cat(parts).double().numpy()
+
+
+def _val_mae(
+    heads: PoseHeads, targets: tuple[str, ...], feats: torch.Tensor, poses: np.ndarray
+) -> float:
+    pred = predict_features(heads, feats)
+    total = 0.0
+    if "position" in targets:
+        total += float(np.abs(pred[:, :2] - poses[:, :2]).mean() * 1000.0)
+    if "orientation" in targets:
+        total += float(np.abs(heading_errors(poses, pred)).mean())
+    return total

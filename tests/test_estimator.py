@@ -1,0 +1,314 @@
+"""The pose CNN: training both presets, the feature cache, the model directory, inference,
+evaluation and ONNX export, on a tiny dataset of the bundled scene."""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+import scenes
+from bridge.cli import main
+from estimator.backbones import BACKBONES, BackboneSpec, VGG16Features
+from estimator.collect import collect
+from estimator.dataset import open_dataset
+from estimator.evaluate import evaluate
+from estimator.features import TrunkKey, load_image, trunk_features
+from estimator.freespace import free_space
+from estimator.heads import TargetCoding
+from estimator.inference import PoseEstimator
+from estimator.modeldir import ModelError, load_model
+from estimator.results import save_training
+from estimator.sampling import make_spec
+from estimator.train import resolve_config, train
+from scenes.markers import aruco_detector, decoded_ids
+
+SIZE = (64, 48)
+FAST = {"repeats": 2, "max_epochs": 12, "batch_size": 32}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
+    """5 × 5 spots × 8 headings around the field centre, 64×48 px."""
+    out = tmp_path_factory.mktemp("tiny")
+    spec = make_spec(
+        free_space(bundled, bundled.camera.robot),
+        region=(-0.02, -0.02, 0.02, 0.02),
+        grid=0.01,
+        rotations=8,
+    )
+    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def other(tmp_path_factory, bundled: scenes.Scene) -> Path:
+    """Off-grid poses in the same square: a second dataset."""
+    out = tmp_path_factory.mktemp("other")
+    spec = make_spec(
+        free_space(bundled, bundled.camera.robot),
+        region=(-0.02, -0.02, 0.02, 0.02),
+        random=12,
+        seed=3,
+    )
+    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(tiny: Path):
+    return train(tiny, resolve_config("default", **FAST), progress=False, log=lambda _: None)
+
+
+@pytest.fixture(scope="module")
+def model_dir(trained, tmp_path_factory) -> Path:
+    return save_training(trained, tmp_path_factory.mktemp("model") / "m", progress=False)
+
+
+@pytest.fixture(scope="module")
+def vgg_weights(tmp_path_factory) -> Path:
+    """A VGG16 state_dict in torchvision's layout (random weights), as a user would supply."""
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("vgg") / "vgg16.pth"
+    torch.save(VGG16Features().state_dict(), path)
+    return path
+
+
+def _first_losses(fit) -> tuple[float, float]:
+    return fit.history[0]["loss"], min(h["loss"] for h in fit.history[1:])
+
+
+def test_default_training_lowers_the_loss_and_learns_headings(trained) -> None:
+    assert len(trained.repetitions) == 2
+    for rep in trained.repetitions:
+        [fit] = rep.fits  # one joint model for the whole pose
+        assert fit.targets == ("position", "orientation")
+        first, best = _first_losses(fit)
+        assert best < first
+        # Headings are learnt even from 64×48 px (a random answer is off by 90° on average);
+        # positions within this 4 cm square need more pixels than that.
+        assert rep.metrics.theta.mae < 30
+    # New random splits for each repetition, each covering every usable image once.
+    a, b = trained.repetitions
+    assert not np.array_equal(a.test, b.test)
+    n = len(trained.files)
+    assert sorted(np.concatenate([a.train, a.val, a.test])) == list(range(n))
+
+
+def test_paper_preset_trains_two_separate_models(tiny: Path, vgg_weights: Path) -> None:
+    config = resolve_config(
+        "paper", weights=str(vgg_weights), input_size=SIZE, repeats=1, max_epochs=4
+    )
+    assert config.head.kind == "paper" and config.coding == TargetCoding(1000.0, "degrees")
+    result = train(tiny, config, progress=False, log=lambda _: None)
+    [rep] = result.repetitions
+    assert [f.targets for f in rep.fits] == [("position",), ("orientation",)]
+    for fit in rep.fits:
+        first, best = _first_losses(fit)
+        assert best < first
+    heads = rep.heads.heads
+    assert set(heads) == {"position", "orientation"}
+    dense = [m for m in heads["position"] if isinstance(m, torch.nn.Linear)]
+    assert [m.out_features for m in dense] == [4096, 4096, 1072, 2]
+    dropouts = [m for m in heads["orientation"] if isinstance(m, torch.nn.Dropout)]
+    assert [m.p for m in dropouts] == [0.2, 0.2, 0.2]
+    assert result.trunk.backbone.features[0].weight.requires_grad is False
+
+
+def test_paper_preset_without_weights_stops_with_the_reason(tiny: Path, tmp_path, capsys) -> None:
+    assert main(["train", str(tiny), "--preset", "paper", "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err
+    assert "VGG16 ImageNet weights are not on PyPI" in err and "torchvision" in err
+    assert not (tmp_path / "m").exists()
+
+
+def test_saved_model_predicts_what_it_was_tested_with(trained, model_dir: Path, tiny: Path) -> None:
+    estimator = PoseEstimator.load(model_dir)
+    rep = trained.repetitions[0]
+    files = [trained.files[i] for i in rep.test[:4]]
+    images = [load_image(tiny / f) for f in files]
+    np.testing.assert_allclose(estimator.predict_batch(images), rep.test_pred[:4], atol=2e-3)
+    est = estimator.predict(images[0])
+    assert (est.x, est.y) == pytest.approx(tuple(rep.test_pred[0, :2]), abs=2e-3)
+    detector = aruco_detector()
+    assert est.markers == len(decoded_ids(cv2.cvtColor(images[0], cv2.COLOR_RGB2GRAY), detector))
+    assert est.ambiguous == (est.markers == 0)
+    # A SimTwo-sized frame is shrunk to the model's input.
+    big = cv2.resize(images[0], (640, 480), interpolation=cv2.INTER_NEAREST)
+    assert np.isfinite(estimator.predict_batch([big])).all()
+    info = json.loads((model_dir / "model.json").read_text())
+    assert info["network"]["input_size"] == list(SIZE)
+    assert info["inference"]["model_mb"] > 0 and info["inference"]["pose_ms"] > 0
+    for name in ("report.md", "metrics.json", "pred_vs_true.png", "error_heatmap.png"):
+        assert (model_dir / name).stat().st_size > 0
+
+
+def test_decoding_keeps_headings_on_the_circle() -> None:
+    theta = torch.tensor([math.pi, -math.pi + 1e-6, 3.0, -3.0, 0.0], dtype=torch.float64)
+    poses = torch.stack([torch.zeros(5), torch.zeros(5), theta.float()], dim=1).double()
+    for coding in (TargetCoding(angle="circle"), TargetCoding(angle="degrees")):
+        back = coding.decode("orientation", coding.encode("orientation", poses))
+        assert ((back > -math.pi) & (back <= math.pi)).all()
+        err = torch.remainder(back - theta + math.pi, 2 * math.pi) - math.pi
+        assert err.abs().max() < 1e-5
+
+
+def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
+    ds = open_dataset(tiny)
+    files = [r.file for r in ds.rows[:20]]
+    key = TrunkKey("efficientnet_lite0", "w" * 64, SIZE, 0)
+    calls = []
+
+    class Trunk(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            calls.append(len(x))
+            return x[:, :, ::16, ::16].clone()
+
+    first = np.array(trunk_features(ds, files, Trunk(), key, progress=False))
+    assert sum(calls) == 20 + 1  # every image once, plus one to learn the shape
+    calls.clear()
+    again = np.array(trunk_features(ds, files, Trunk(), key, progress=False))
+    assert calls == [] and np.array_equal(first, again)
+    # Changing the preprocessing changes what the features are: the cache is not used.
+    spec = BACKBONES["efficientnet_lite0"]
+    monkeypatch.setitem(
+        BACKBONES, "efficientnet_lite0", BackboneSpec(spec.name, spec.channels, "other")
+    )
+    trunk_features(ds, files, Trunk(), key, progress=False)
+    assert sum(calls) == 21
+    monkeypatch.undo()
+    # So does another order of the images, or other weights.
+    calls.clear()
+    trunk_features(ds, files[::-1], Trunk(), key, progress=False)
+    trunk_features(ds, files, Trunk(), replace(key, weights_sha256="v" * 64), progress=False)
+    assert sum(calls) == 42
+
+
+def test_interrupted_extraction_resumes(tiny: Path) -> None:
+    ds = open_dataset(tiny)
+    files = [r.file for r in ds.rows[:40]]
+    key = TrunkKey("efficientnet_lite0", "r" * 64, SIZE, 0)
+    seen = []
+
+    class Trunk(torch.nn.Module):
+        def __init__(self, fail_after: int | None) -> None:
+            super().__init__()
+            self.fail_after = fail_after
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            seen.append(len(x))
+            if self.fail_after is not None and len(seen) > self.fail_after:
+                raise KeyboardInterrupt
+            return x.mean(dim=(2, 3), keepdim=True)
+
+    with pytest.raises(KeyboardInterrupt):
+        trunk_features(ds, files, Trunk(fail_after=3), key, progress=False)
+    seen.clear()
+    resumed = np.array(trunk_features(ds, files, Trunk(None), key, progress=False))
+    assert sum(seen) == 1 + 40 - 16  # the shape probe, then what was not yet written
+    fresh = np.array(
+        trunk_features(ds, files, Trunk(None), replace(key, tail_blocks=9), progress=False)
+    )
+    np.testing.assert_array_equal(resumed, fresh)
+
+
+def test_evaluate_uses_the_held_out_images_of_the_training_set(
+    model_dir: Path, tiny: Path, other: Path, trained, capsys
+) -> None:
+    evals, content = evaluate(model_dir, [tiny, other], model_dir / "ev", progress=False)
+    held, full = evals
+    assert held.held_out and len(held.files) == len(trained.repetitions[0].test)
+    np.testing.assert_allclose(held.pred, trained.repetitions[0].test_pred, atol=1e-5)
+    assert not full.held_out and len(full.files) == len(open_dataset(other).training_rows())
+    assert set(content["summaries"]) == {tiny.name, other.name}
+    assert "Std. Dev." in (model_dir / "ev" / "report.md").read_text()
+    assert main(["evaluate", str(model_dir), str(tiny), "--json", "--quiet"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    mae = printed["summaries"][tiny.name]["mean"]["x"]["mae"]
+    assert mae == pytest.approx(held.metrics.x.mae)
+
+
+def test_predict_command_prints_poses(model_dir: Path, tiny: Path, capsys) -> None:
+    row = open_dataset(tiny).training_rows()[0]
+    assert main(["predict", str(model_dir), str(tiny / row.file), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"image", "x", "y", "theta", "markers", "ambiguous"}
+    assert -math.pi < out["theta"] <= math.pi
+
+
+def test_onnx_gives_the_same_poses_as_pytorch(model_dir: Path, tiny: Path, tmp_path) -> None:
+    import onnxruntime as ort
+
+    path = tmp_path / "pose.onnx"
+    assert main(["export", str(model_dir), "--onnx", str(path)]) == 0
+    estimator = PoseEstimator.load(model_dir)
+    rows = open_dataset(tiny).training_rows()[:3]
+    images = np.stack([load_image(tiny / r.file) for r in rows]).astype(np.float32)
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    [onnx_pose] = session.run(None, {"rgb": images})
+    torch_pose = estimator.predict_batch(list(images.astype(np.uint8)))
+    np.testing.assert_allclose(onnx_pose[:, :2], torch_pose[:, :2], atol=1e-4)
+    dtheta = np.remainder(onnx_pose[:, 2] - torch_pose[:, 2] + np.pi, 2 * np.pi) - np.pi
+    assert np.abs(dtheta).max() < 1e-4
+    meta = session.get_modelmeta().custom_metadata_map
+    assert json.loads(meta["simtwo_bridge.input_size"]) == list(SIZE)
+
+
+def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
+    config = resolve_config("default", tail_blocks=1, repeats=1, max_epochs=3)
+    result = train(tiny, config, progress=False, log=lambda _: None)
+    rep = result.repetitions[0]
+    tail = rep.heads.tail.blocks[0]
+    before = result.trunk.backbone._blocks[-1]
+    changed = any(
+        not torch.equal(a, b) for a, b in zip(tail.parameters(), before.parameters(), strict=True)
+    )
+    assert changed
+    out = save_training(result, tmp_path / "ft", progress=False)
+    loaded = PoseEstimator.load(out)
+    image = load_image(tiny / result.files[rep.test[0]])
+    np.testing.assert_allclose(loaded.predict_batch([image])[0], rep.test_pred[0], atol=2e-3)
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("weights", "not a readable state_dict"),
+        ("pickle", "not a readable state_dict"),
+        ("json", "not readable as JSON"),
+        ("kind", "not a simtwo-bridge pose model"),
+        ("shape", "does not fit"),
+        ("missing", "missing"),
+    ],
+)
+def test_corrupt_or_foreign_model_files_are_refused(
+    model_dir: Path, tmp_path: Path, damage: str, message: str
+) -> None:
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for f in ("model.json", "weights.pt"):
+        (bad / f).write_bytes((model_dir / f).read_bytes())
+    info = json.loads((bad / "model.json").read_text())
+    if damage == "weights":
+        (bad / "weights.pt").write_bytes(b"\x00garbage" * 10)
+    elif damage == "pickle":
+        (bad / "weights.pt").write_bytes(pickle.dumps(Path("/etc/passwd")))
+    elif damage == "json":
+        (bad / "model.json").write_text("{ not json")
+    elif damage == "kind":
+        (bad / "model.json").write_text(json.dumps({**info, "kind": "something else"}))
+    elif damage == "shape":
+        info["network"]["head"]["hidden"] = 7
+        (bad / "model.json").write_text(json.dumps(info))
+    else:
+        (bad / "weights.pt").unlink()
+    with pytest.raises(ModelError, match=message) as e:
+        load_model(bad)
+    assert str(bad) in str(e.value)
