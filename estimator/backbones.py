@@ -355,9 +355,11 @@ def load_efficientnet_lite0(path: str | Path | None = None) -> EfficientNetLite0
 
 
 _VGG16_MISSING_HINT = (
-    ". VGG16 ImageNet weights are not on PyPI: pass a state_dict file in torchvision's vgg16 "
-    "layout, e.g. saved on a machine that has torchvision with "
-    'torch.save(torchvision.models.vgg16(weights="IMAGENET1K_V1").state_dict(), "vgg16.pth")'
+    ". VGG16 ImageNet weights are not on PyPI: pass --weights FILE, a state_dict in "
+    "torchvision's vgg16 layout. The paper's weights are Keras' (Caffe's): converted to that "
+    "layout they go with the backbone vgg16. torchvision's own, saved on a machine that has "
+    'torchvision with torch.save(torchvision.models.vgg16(weights="IMAGENET1K_V1").state_dict(), '
+    '"vgg16.pth"), go with --backbone vgg16_torchvision, which normalises the input their way'
 )
 
 
@@ -398,9 +400,6 @@ def load_vgg16(path: str | Path) -> VGG16Features:
 # ---------------------------------------------------------------------------------------------
 # Preprocessing
 
-# Keras applications' "caffe" mode mean pixel, in BGR order (imagenet_utils).
-_CAFFE_MEAN_BGR = np.array([103.939, 116.779, 123.68], dtype=np.float32)
-
 
 def _as_batch(images: np.ndarray) -> np.ndarray:
     """uint8 RGB (H, W, 3) or (N, H, W, 3) → float32 (N, H, W, 3)."""
@@ -428,8 +427,7 @@ def preprocess_lite0(images: np.ndarray) -> torch.Tensor:
     1.48, mean |log variance ratio| 0.48 against 1.82); on 36 crops of matplotlib's
     grace_hopper.jpg the expected class "military uniform" is top-1 in 50% of crops against 28%.
     """
-    batch = (_as_batch(images) - 127.0) / 128.0
-    return _to_nchw(batch)
+    return preprocess("efficientnet_lite0", images)
 
 
 def preprocess_vgg16(images: np.ndarray) -> torch.Tensor:
@@ -437,12 +435,12 @@ def preprocess_vgg16(images: np.ndarray) -> torch.Tensor:
 
     Exactly Keras `tf.keras.applications.vgg16.preprocess_input` (mode "caffe"): RGB → BGR,
     then subtract [103.939, 116.779, 123.68] (B, G, R), no scaling. Channel 0 is blue.
-    This is the input of the original Caffe/Keras VGG16 weights. torchvision documents its
-    IMAGENET1K_V1 vgg16 weights as trained in PyTorch on RGB scaled to [0, 1] and normalised
-    with ImageNet mean/std, so with those weights this input is off in order and scale.
+    This is the input of the original Caffe/Keras VGG16 weights, which the paper used.
+    torchvision documents its IMAGENET1K_V1 vgg16 weights as trained in PyTorch on RGB scaled
+    to [0, 1] and normalised with ImageNet mean/std: use the backbone ``vgg16_torchvision``
+    (same network, that input) with those.
     """
-    batch = _as_batch(images)[..., ::-1] - _CAFFE_MEAN_BGR
-    return _to_nchw(batch)
+    return preprocess("vgg16", images)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -451,17 +449,34 @@ def preprocess_vgg16(images: np.ndarray) -> torch.Tensor:
 
 @dataclass(frozen=True)
 class BackboneSpec:
-    """What a cache of features depends on besides the weights: backbone, width, preprocessing."""
+    """A backbone and its input normalisation: RGB values v ∈ [0, 255] become
+    (v[order] − mean) / std per channel. `preprocessing` names that normalisation (part of
+    the feature cache's key)."""
 
     name: str
     channels: int
-    preprocessing: str  # id of the input normalisation, e.g. "lite0-mean127-std128"
+    preprocessing: str
+    order: tuple[int, int, int]
+    mean: tuple[float, float, float]
+    std: tuple[float, float, float]
 
 
+_IMAGENET_MEAN = tuple(255.0 * m for m in (0.485, 0.456, 0.406))
+_IMAGENET_STD = tuple(255.0 * s for s in (0.229, 0.224, 0.225))
 BACKBONES: dict[str, BackboneSpec] = {
-    "efficientnet_lite0": BackboneSpec("efficientnet_lite0", _LITE0_HEAD, "lite0-mean127-std128"),
-    "vgg16": BackboneSpec("vgg16", 512, "keras-vgg16-caffe"),
-}
+    "efficientnet_lite0": BackboneSpec(
+        "efficientnet_lite0", _LITE0_HEAD, "lite0-mean127-std128",
+        (0, 1, 2), (127.0, 127.0, 127.0), (128.0, 128.0, 128.0),
+    ),
+    # Keras applications' "caffe" mode: BGR, minus the mean pixel, no scaling (imagenet_utils).
+    "vgg16": BackboneSpec(
+        "vgg16", 512, "keras-vgg16-caffe", (2, 1, 0), (103.939, 116.779, 123.68), (1.0, 1.0, 1.0)
+    ),
+    "vgg16_torchvision": BackboneSpec(
+        "vgg16_torchvision", 512, "torchvision-imagenet", (0, 1, 2), _IMAGENET_MEAN, _IMAGENET_STD
+    ),
+}  # fmt: skip
+VGG16_NAMES = ("vgg16", "vgg16_torchvision")
 
 
 def _spec(name: str) -> BackboneSpec:
@@ -483,14 +498,17 @@ def build_backbone(name: str, weights: str | Path | None) -> nn.Module:
     if name == "efficientnet_lite0":
         return load_efficientnet_lite0(weights)
     if weights is None:
-        raise BackboneError("vgg16 needs a weights file" + _VGG16_MISSING_HINT)
+        raise BackboneError(f"{name} needs a weights file" + _VGG16_MISSING_HINT)
     return load_vgg16(weights)
 
 
 def preprocess(name: str, images: np.ndarray) -> torch.Tensor:
     """The named backbone's preprocessing: RGB uint8 images → float32 N×3×H×W."""
-    _spec(name)
-    return preprocess_lite0(images) if name == "efficientnet_lite0" else preprocess_vgg16(images)
+    spec = _spec(name)
+    batch = (_as_batch(images)[..., list(spec.order)] - np.float32(spec.mean)) / np.float32(
+        spec.std
+    )
+    return _to_nchw(batch.astype(np.float32))
 
 
 def feature_shape(name: str, height: int, width: int) -> tuple[int, int, int]:

@@ -80,6 +80,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--weights", type=Path,
                    help="backbone weights (state_dict file); required for the paper preset: "
                    "VGG16 in torchvision's layout")  # fmt: skip
+    t.add_argument("--backbone", choices=options.BACKBONES,
+                   help="default: the preset's (vgg16 for paper, with Keras' preprocessing; "
+                   "vgg16_torchvision for torchvision's own VGG16 weights)")  # fmt: skip
     t.add_argument("--finetune", type=int, nargs="?", const=2, default=None, metavar="BLOCKS",
                    help="also train the last BLOCKS backbone blocks (default 2)")  # fmt: skip
     t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
@@ -133,6 +136,7 @@ def _train(args: argparse.Namespace) -> int:
         "targets": None if args.target == "both" else (args.target,),
         "repeats": args.repeats,
         "weights": str(args.weights) if args.weights else None,
+        "backbone": args.backbone,
         "tail_blocks": args.finetune,
         "loss": args.loss,
         "max_epochs": args.epochs,

@@ -17,7 +17,7 @@ from typing import Any
 
 import torch
 
-from estimator.backbones import BACKBONES, EfficientNetLite0, VGG16Features
+from estimator.backbones import BACKBONES, VGG16_NAMES, EfficientNetLite0, VGG16Features
 from estimator.heads import HeadSpec, TargetCoding, head_spec_from_dict
 from estimator.network import PoseHeads, PoseModel, Tail, Trunk, frozen
 
@@ -68,7 +68,7 @@ def build_model(net: dict[str, Any]) -> PoseModel:
     name = net["backbone"]
     if name not in BACKBONES:
         raise ValueError(f"unknown backbone {name!r}")
-    backbone = EfficientNetLite0() if name == "efficientnet_lite0" else VGG16Features()
+    backbone = VGG16Features() if name in VGG16_NAMES else EfficientNetLite0()
     tail_blocks = int(net["tail_blocks"])
     trunk = Trunk(backbone, tail_blocks)
     heads = PoseHeads(

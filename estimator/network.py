@@ -13,15 +13,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from estimator.backbones import EfficientNetLite0
+from estimator.backbones import BACKBONES, EfficientNetLite0
 from estimator.heads import HeadSpec, TargetCoding, build_head
-
-# Normalisation as affine maps of RGB values in [0, 255], with the channel order the backbone
-# expects; the same numbers as backbones.preprocess_*, here as graph operations for ONNX.
-_INPUT_MAPS = {
-    "efficientnet_lite0": ((0, 1, 2), (127.0, 127.0, 127.0), 128.0),
-    "vgg16": ((2, 1, 0), (103.939, 116.779, 123.68), 1.0),
-}
 
 
 class Trunk(nn.Module):
@@ -129,10 +122,10 @@ class PoseModel(nn.Module):
 
     def __init__(self, backbone_name: str, trunk: Trunk, heads: PoseHeads) -> None:
         super().__init__()
-        order, mean, scale = _INPUT_MAPS[backbone_name]
-        self.register_buffer("order", torch.tensor(order), persistent=False)
-        self.register_buffer("mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
-        self.scale = scale
+        spec = BACKBONES[backbone_name]  # the normalisation of backbones.preprocess, as graph ops
+        self.register_buffer("order", torch.tensor(spec.order), persistent=False)
+        self.register_buffer("mean", torch.tensor(spec.mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(spec.std).view(1, 3, 1, 1), persistent=False)
         self.trunk = trunk
         self.heads = heads
 
@@ -140,7 +133,7 @@ class PoseModel(nn.Module):
         """N×H×W×3 RGB floats → the backbone's N×3×H×W input."""
         # Contiguous NCHW: convolutions on the permuted view run several times slower.
         x = rgb.permute(0, 3, 1, 2)[:, self.order].contiguous()
-        return (x - self.mean) / self.scale
+        return (x - self.mean) / self.std
 
     def forward(self, rgb: torch.Tensor) -> torch.Tensor:
         return self.heads(self.trunk(self.preprocess(rgb)))

@@ -295,6 +295,26 @@ def test_preprocess_vgg16_is_keras_caffe() -> None:
     )
 
 
+def test_vgg16_torchvision_input_is_imagenet_mean_std() -> None:
+    image = np.zeros((1, 1, 3), dtype=np.uint8)
+    image[0, 0] = (255, 128, 0)
+    x = preprocess("vgg16_torchvision", image)
+    expected = [(1 - 0.485) / 0.229, (128 / 255 - 0.456) / 0.224, (0 - 0.406) / 0.225]
+    np.testing.assert_allclose(x[0, :, 0, 0].numpy(), expected, rtol=1e-5)
+
+
+def test_pose_model_normalises_as_preprocess_does() -> None:
+    from estimator.heads import HeadSpec, TargetCoding
+    from estimator.network import PoseHeads, PoseModel, Tail, Trunk
+
+    rgb = np.random.default_rng(0).integers(0, 256, (2, 4, 5, 3), dtype=np.uint8)
+    for name in BACKBONES:
+        heads = PoseHeads(Tail(None, 0), HeadSpec(), TargetCoding(), ("position",), (3, 1, 1), True)
+        model = PoseModel(name, Trunk(torch.nn.Identity(), 0), heads)
+        graph = model.preprocess(torch.from_numpy(rgb).float())
+        np.testing.assert_allclose(graph.numpy(), preprocess(name, rgb).numpy(), rtol=1e-6)
+
+
 def test_preprocess_lite0_and_batches() -> None:
     batch = np.stack([np.full((4, 5, 3), v, dtype=np.uint8) for v in (0, 127, 255)])
     x = preprocess_lite0(batch)
@@ -310,7 +330,7 @@ def test_preprocess_lite0_and_batches() -> None:
 
 
 def test_registry(vgg16_file: Path) -> None:
-    assert set(BACKBONES) == {"efficientnet_lite0", "vgg16"}
+    assert set(BACKBONES) == {"efficientnet_lite0", "vgg16", "vgg16_torchvision"}
     assert BACKBONES["efficientnet_lite0"].channels == 1280
     assert BACKBONES["vgg16"].channels == 512
     assert BACKBONES["vgg16"].preprocessing == "keras-vgg16-caffe"
@@ -319,6 +339,8 @@ def test_registry(vgg16_file: Path) -> None:
     assert torch.equal(preprocess("vgg16", image), preprocess_vgg16(image))
     assert torch.equal(preprocess("efficientnet_lite0", image), preprocess_lite0(image))
     assert isinstance(build_backbone("vgg16", vgg16_file), VGG16Features)
+    assert isinstance(build_backbone("vgg16_torchvision", vgg16_file), VGG16Features)
+    assert feature_shape("vgg16_torchvision", 224, 224) == (512, 7, 7)
     assert isinstance(build_backbone("efficientnet_lite0", None), EfficientNetLite0)
     with pytest.raises(BackboneError, match="not on PyPI"):
         build_backbone("vgg16", None)

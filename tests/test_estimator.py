@@ -16,7 +16,7 @@ import torch
 
 import scenes
 from bridge.cli import main
-from estimator.backbones import BACKBONES, BackboneSpec, VGG16Features
+from estimator.backbones import BACKBONES, VGG16Features
 from estimator.collect import collect
 from estimator.dataset import open_dataset
 from estimator.evaluate import evaluate
@@ -178,9 +178,7 @@ def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
     assert calls == [] and np.array_equal(first, again)
     # Changing the preprocessing changes what the features are: the cache is not used.
     spec = BACKBONES["efficientnet_lite0"]
-    monkeypatch.setitem(
-        BACKBONES, "efficientnet_lite0", BackboneSpec(spec.name, spec.channels, "other")
-    )
+    monkeypatch.setitem(BACKBONES, "efficientnet_lite0", replace(spec, preprocessing="other"))
     trunk_features(ds, files, Trunk(), key, progress=False)
     assert sum(calls) == 21
     monkeypatch.undo()
