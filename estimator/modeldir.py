@@ -47,19 +47,29 @@ class LoadedModel:
 
 
 def network_info(
-    backbone: str, input_size: tuple[int, int], trunk: Trunk, heads: PoseHeads, head: HeadSpec
+    backbone: str,
+    input_size: tuple[int, int],
+    tail_blocks: int,
+    head: HeadSpec,
+    coding: TargetCoding,
+    targets: tuple[str, ...],
+    joint: bool,
+    feature_shape: tuple[int, int, int],
 ) -> dict[str, Any]:
-    """The ``network`` section of model.json: what `build_model` needs to rebuild it."""
+    """The ``network`` section of model.json: what `build_model` needs to rebuild it.
+
+    input_size: (width, height) px; feature_shape: (C, h, w) of what the heads take.
+    """
     return {
         "backbone": backbone,
         "preprocessing": BACKBONES[backbone].preprocessing,
         "input_size": list(input_size),
-        "tail_blocks": trunk.tail_blocks,
+        "tail_blocks": tail_blocks,
         "head": asdict(head),
-        "joint": heads.joint,
-        "targets": list(heads.targets),
-        "coding": {"position_scale": heads.coding.position_scale, "angle": heads.coding.angle},
-        "feature_shape": list(heads.feature_shape),
+        "joint": joint,
+        "targets": list(targets),
+        "coding": asdict(coding),
+        "feature_shape": list(feature_shape),
     }
 
 

@@ -54,7 +54,11 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     ds = result.dataset
     model = final_model(result)
     summary = summarize([r.metrics for r in result.repetitions])
-    net = network_info(cfg.backbone, result.key.input_size, result.trunk, model.heads, cfg.head)
+    h = model.heads
+    net = network_info(
+        cfg.backbone, result.key.input_size, cfg.tail_blocks, cfg.head, h.coding, h.targets,
+        h.joint, h.feature_shape,
+    )  # fmt: skip
     info: dict[str, Any] = {
         "network": net,
         "trunk_key": result.key.to_dict(),

@@ -1,0 +1,112 @@
+"""Inference time per image and model size: the paper's preset against the default, same run.
+
+Usage: python benchmarks/bench_inference.py [--repeats N] [--threads T] [--model DIR ...]
+
+Builds both architectures as `simtwo-bridge train` does (VGG16 with random weights: the
+weights do not change the arithmetic) and times, at batch 1 on one camera image:
+- the network on a prepared tensor (the paper's "preprocessed image" time),
+- the whole pose from RGB uint8 (normalisation and network),
+for the paper preset as this project builds it (one VGG16 pass shared by both heads) and as
+the paper ran it (two separate VGG16 models, one per target), and for the default. Sizes are
+those of the state_dict as saved in weights.pt. `--model DIR` adds trained model directories.
+Prints a Markdown table for docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import io
+import platform
+import statistics
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from estimator.backbones import feature_shape
+from estimator.dataset import DEFAULT_SIZE
+from estimator.inference import PoseEstimator, time_inference
+from estimator.modeldir import LoadedModel, build_model, network_info
+from estimator.network import frozen
+from estimator.train import PRESET_CONFIGS
+
+
+def _net(preset: str) -> tuple[dict, tuple[int, int]]:
+    cfg = PRESET_CONFIGS[preset]
+    size = cfg.input_size or DEFAULT_SIZE
+    shape = feature_shape(cfg.backbone, size[1], size[0])
+    net = network_info(cfg.backbone, size, 0, cfg.head, cfg.coding, cfg.targets, cfg.joint, shape)
+    return net, size
+
+
+def _size_mb(model: torch.nn.Module) -> float:
+    buf = io.BytesIO()
+    torch.save(model.state_dict(), buf)
+    return buf.tell() / 1e6
+
+
+def _median_ms(fn, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1000
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--model", action="append", default=[], help="a trained model directory")
+    args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+    rows = []
+    for preset in ("paper", "default"):
+        torch.manual_seed(0)
+        net, (w, h) = _net(preset)
+        model = frozen(build_model(net))
+        est = PoseEstimator(LoadedModel(Path("."), model, {"network": net}))
+        images = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8) for _ in range(5)]
+        t = time_inference(est, images, repeats=max(1, args.repeats // 5))
+        size = _size_mb(model)
+        rows.append((f"{preset} (as built here)", f"{w}×{h}", t["network_ms"], t["pose_ms"], size))
+        if preset == "paper":
+            # The paper's two models each run their own VGG16 and carry their own copy of it.
+            x = model.preprocess(torch.from_numpy(images[0].astype(np.float32))[None])
+            with torch.inference_mode():
+                trunk_ms = _median_ms(partial(model.trunk, x), args.repeats)
+            vgg_mb = _size_mb(model.trunk)
+            rows.append(
+                ("paper (as the paper ran it: 2 models)", f"{w}×{h}", t["network_ms"] + trunk_ms,
+                 t["pose_ms"] + trunk_ms, size + vgg_mb)
+            )  # fmt: skip
+    for folder in args.model:
+        est = PoseEstimator.load(folder)
+        w, h = est.input_size
+        images = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8) for _ in range(5)]
+        t = time_inference(est, images, repeats=max(1, args.repeats // 5))
+        rows.append((folder, f"{w}×{h}", t["network_ms"], t["pose_ms"], _size_mb(est.model)))
+    base = rows[1]  # the paper as it ran
+    print(
+        f"{datetime.date.today()}, {platform.machine()}, {torch.get_num_threads()} torch "
+        f"threads, torch {torch.__version__}; batch 1, median of {args.repeats}\n"
+    )
+    print("| model | input | network [ms] | pose from RGB [ms] | speed-up vs paper | size [MB] "
+          "| smaller |")  # fmt: skip
+    print("|---|---|--:|--:|--:|--:|--:|")
+    for name, size_px, net_ms, pose_ms, mb in rows:
+        print(
+            f"| {name} | {size_px} | {net_ms:.1f} | {pose_ms:.1f} | {base[3] / pose_ms:.1f}× "
+            f"| {mb:.1f} | {base[4] / mb:.1f}× |"
+        )
+
+
+if __name__ == "__main__":
+    main()
