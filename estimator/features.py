@@ -10,6 +10,7 @@ ends. An interrupted extraction resumes where it stopped.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -101,13 +102,46 @@ def trunk_features(
     """
     folder = dataset.folder / CACHE_DIR
     name = cache_key(dataset, files, key)
+    cached = _complete(folder, name, len(files))
+    if cached is not None:
+        return cached
+    folder.mkdir(exist_ok=True)
+    # Two runs on one dataset (two trainings side by side) would write the same entry: the
+    # second waits for the first, then reads what it wrote.
+    with (folder / f"{name}.lock").open("a") as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+        try:
+            cached = _complete(folder, name, len(files))
+            if cached is not None:
+                return cached
+            _extract(dataset, files, trunk, key, folder, name, progress)
+        finally:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+    return np.load(folder / f"{name}.npy", mmap_mode="r")
+
+
+def _complete(folder: Path, name: str, count: int) -> np.ndarray | None:
+    """The finished cache entry `name` of `count` rows, or None."""
+    data_path = folder / f"{name}.npy"
+    if _read_meta(folder / f"{name}.json").get("complete") and data_path.is_file():
+        arr = np.load(data_path, mmap_mode="r")
+        if arr.shape[0] == count:
+            return arr
+    return None
+
+
+def _extract(
+    dataset: Dataset,
+    files: Sequence[str],
+    trunk: torch.nn.Module,
+    key: TrunkKey,
+    folder: Path,
+    name: str,
+    progress: bool,
+) -> None:
+    """Compute the entry, continuing after the last batch an interrupted run wrote."""
     data_path, meta_path = folder / f"{name}.npy", folder / f"{name}.json"
     meta = _read_meta(meta_path)
-    if meta.get("complete") and data_path.is_file():
-        arr = np.load(data_path, mmap_mode="r")
-        if arr.shape[0] == len(files):
-            return arr
-    folder.mkdir(exist_ok=True)
     trunk = trunk.eval()
     first = _batch_features(trunk, key, [dataset.folder / f for f in files[:1]])
     shape = (len(files), *first.shape[1:])
@@ -134,7 +168,6 @@ def trunk_features(
             bar.update(len(batch))
     del arr
     _write_meta(meta_path, {**info, "done": len(files), "complete": True})
-    return np.load(data_path, mmap_mode="r")
 
 
 @torch.inference_mode()
