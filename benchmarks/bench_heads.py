@@ -22,21 +22,24 @@ import torch
 
 from estimator.dataset import open_dataset
 from estimator.features import trunk_features
-from estimator.heads import HeadSpec
+from estimator.heads import HeadSpec, TargetCoding
 from estimator.metrics import pose_metrics, summarize
 from estimator.train import PRESET_CONFIGS, TrainConfig, predict_features, train
 
 BASE = PRESET_CONFIGS["default"]
 VARIANTS: dict[str, dict] = {
     "default": {},
-    "mse": {"loss": "mse"},
+    "huber": {"loss": "huber"},
+    "cm-huber": {
+        "loss": "huber", "standardize": False, "coding": TargetCoding(position_scale=(100, 100))
+    },
     "no-dropout": {"head": HeadSpec(dropout=0.0)},
     "wide": {"head": HeadSpec(reduce=128, hidden=512)},
     "pooled": {"head": HeadSpec(kind="pooled", hidden=512)},
     "batch256": {"batch_size": 256, "lr": 2e-3},
     "finetune1": {"tail_blocks": 1},
     "finetune2": {"tail_blocks": 2},
-}
+}  # fmt: skip
 
 
 def _config(name: str, repeats: int, epochs: int | None) -> TrainConfig:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -41,17 +42,34 @@ class HeadSpec:
 class TargetCoding:
     """How labels become training targets.
 
-    position_scale: x and y are multiplied by it (the paper: 1000, millimetres).
+    Position targets are ((x, y) − position_center) · position_scale, per axis: the paper
+    multiplies by 1000 (millimetres); the default standardises with the training part's mean
+    and standard deviation (`standardized`), so the outputs are of order one on any field.
     angle: ``degrees`` (θ as one number in degrees, the paper's single output) or ``circle``
     ((cos θ, sin θ)).
     """
 
-    position_scale: float = 1000.0
+    position_scale: tuple[float, float] = (1000.0, 1000.0)
     angle: str = "circle"
+    position_center: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.angle not in ("degrees", "circle"):
             raise ValueError(f"angle coding {self.angle!r}: expected degrees or circle")
+        # Lists from model.json become tuples, so codings compare and hash as values.
+        object.__setattr__(self, "position_scale", tuple(map(float, self.position_scale)))
+        object.__setattr__(self, "position_center", tuple(map(float, self.position_center)))
+        if len(self.position_scale) != 2 or len(self.position_center) != 2:
+            raise ValueError("position_scale and position_center need one value per axis")
+        if min(self.position_scale) <= 0:
+            raise ValueError(f"position_scale {self.position_scale}: expected values > 0")
+
+    @classmethod
+    def standardized(cls, xy: torch.Tensor | np.ndarray, angle: str = "circle") -> TargetCoding:
+        """Centre and scale from positions (N, 2) in m: their mean and standard deviation."""
+        xy = np.asarray(xy, dtype=np.float64)
+        std = np.maximum(xy.std(axis=0), 1e-3)  # one spot only: a millimetre as the unit
+        return cls(tuple(1.0 / std), angle, tuple(xy.mean(axis=0)))
 
     def outputs(self, target: str) -> int:
         """Number of network outputs for `target`."""
@@ -62,7 +80,8 @@ class TargetCoding:
     def encode(self, target: str, poses: torch.Tensor) -> torch.Tensor:
         """Training targets from poses (N, 3) of (x m, y m, θ rad)."""
         if target == "position":
-            return poses[:, :2] * self.position_scale
+            center = poses.new_tensor(self.position_center)
+            return (poses[:, :2] - center) * poses.new_tensor(self.position_scale)
         if self.angle == "circle":
             return torch.stack([torch.cos(poses[:, 2]), torch.sin(poses[:, 2])], dim=1)
         return torch.rad2deg(poses[:, 2:3])
@@ -70,7 +89,7 @@ class TargetCoding:
     def decode(self, target: str, out: torch.Tensor) -> torch.Tensor:
         """Network outputs → (x, y) in m, or θ in rad wrapped to (−π, π] with shape (N,)."""
         if target == "position":
-            return out / self.position_scale
+            return out / out.new_tensor(self.position_scale) + out.new_tensor(self.position_center)
         if self.angle == "circle":
             theta = torch.atan2(out[:, 1], out[:, 0])
         else:

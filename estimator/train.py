@@ -36,6 +36,8 @@ class TrainConfig:
     joint: one head for all targets (one backbone pass, one model) instead of one per target.
     loss: ``mse`` on the coded targets, or ``huber`` (quadratic up to 1 cm or 1°, linear
     beyond, so a few gross errors do not dominate).
+    standardize: code positions by the training part's mean and standard deviation instead
+    of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
     backbone frozen.
     """
@@ -61,6 +63,7 @@ class TrainConfig:
     seed: int = 0
     tail_blocks: int = 0
     keep_ambiguous: bool | None = None
+    standardize: bool = True
 
     def __post_init__(self) -> None:
         if self.loss not in LOSSES:
@@ -92,15 +95,16 @@ PRESET_CONFIGS: dict[str, TrainConfig] = {
         backbone="vgg16",
         input_size=(224, 224),
         head=HeadSpec(kind="paper", dropout=0.2),
-        coding=TargetCoding(position_scale=1000.0, angle="degrees"),
+        coding=TargetCoding(position_scale=(1000.0, 1000.0), angle="degrees"),
+        standardize=False,
         joint=False,
         loss="mse",
         lr=5e-4,
         batch_size=32,
     ),
     # EfficientNet-Lite0 features with their spatial layout, one head for the whole pose,
-    # θ on the circle, positions in centimetres, a loss robust to gross errors.
-    "default": TrainConfig(),
+    # θ on the circle, standardised positions.
+    "default": TrainConfig(loss="mse"),
 }
 
 
@@ -198,9 +202,10 @@ def train(
         for p in tail.parameters():
             p.requires_grad_(True)  # the copy of the frozen backbone had them off
         feature_shape = _tail_output_shape(tail, shape)
-        heads = PoseHeads(
-            tail, config.head, config.coding, config.targets, feature_shape, config.joint
-        )
+        coding = config.coding
+        if config.standardize:
+            coding = TargetCoding.standardized(poses[tr, :2], config.coding.angle)
+        heads = PoseHeads(tail, config.head, coding, config.targets, feature_shape, config.joint)
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]
         fits = []
         for group in groups:
@@ -236,15 +241,21 @@ def _tail_output_shape(tail: Tail, trunk_shape: tuple[int, ...]) -> tuple[int, i
     return int(c), int(h), int(w)
 
 
-def _loss(config: TrainConfig, target: str, out: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+def _loss(
+    config: TrainConfig,
+    coding: TargetCoding,
+    target: str,
+    out: torch.Tensor,
+    goal: torch.Tensor,
+) -> torch.Tensor:
     residual = out - goal
     if config.loss == "mse":
         return residual.pow(2).mean()
-    # Residuals in comparable units, ≈ cm (position) and ≈ degrees (cos θ, sin θ × 180/π), so
+    # Residuals in comparable units, cm (position) and ≈ degrees (cos θ, sin θ × 180/π), so
     # one threshold of 1 means 1 cm or 1°.
     if target == "position":
-        residual = residual * (100.0 / config.coding.position_scale)
-    elif config.coding.angle == "circle":
+        residual = residual / residual.new_tensor(coding.position_scale) * 100.0
+    elif coding.angle == "circle":
         residual = residual * (180.0 / math.pi)
     return torch.nn.functional.huber_loss(residual, torch.zeros_like(residual), delta=1.0)
 
@@ -294,7 +305,7 @@ def fit(
             if len(idx) < 2 and i:
                 continue  # a batch of one cannot go through the heads' batch norm
             out = heads.raw(feats[idx].float(), only)
-            loss = sum(_loss(config, t, out[t], goals[t][idx]) for t in targets)
+            loss = sum(_loss(config, heads.coding, t, out[t], goals[t][idx]) for t in targets)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import cv2
@@ -106,7 +106,8 @@ def test_paper_preset_trains_two_separate_models(tiny: Path, vgg_weights: Path) 
     config = resolve_config(
         "paper", weights=str(vgg_weights), input_size=SIZE, repeats=1, max_epochs=4
     )
-    assert config.head.kind == "paper" and config.coding == TargetCoding(1000.0, "degrees")
+    assert config.head.kind == "paper" and not config.standardize
+    assert config.coding == TargetCoding((1000.0, 1000.0), "degrees")
     result = train(tiny, config, progress=False, log=lambda _: None)
     [rep] = result.repetitions
     assert [f.targets for f in rep.fits] == [("position",), ("orientation",)]
@@ -158,6 +159,18 @@ def test_decoding_keeps_headings_on_the_circle() -> None:
         assert ((back > -math.pi) & (back <= math.pi)).all()
         err = torch.remainder(back - theta + math.pi, 2 * math.pi) - math.pi
         assert err.abs().max() < 1e-5
+
+
+def test_standardised_positions_round_trip() -> None:
+    xy = np.array([[0.1, -0.2], [0.3, 0.0], [0.2, -0.1]])
+    coding = TargetCoding.standardized(xy)
+    poses = torch.tensor(np.c_[xy, np.zeros(3)])
+    coded = coding.encode("position", poses)
+    assert coded.mean(0).abs().max() < 1e-9
+    assert (coded.std(0, unbiased=False) - 1).abs().max() < 1e-9
+    np.testing.assert_allclose(coding.decode("position", coded).numpy(), xy, atol=1e-12)
+    # As model.json stores it.
+    assert TargetCoding(**json.loads(json.dumps(asdict(coding)))) == coding
 
 
 def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
