@@ -29,12 +29,13 @@ from estimator.train import PRESET_CONFIGS, TrainConfig, predict_features, train
 BASE = PRESET_CONFIGS["default"]
 VARIANTS: dict[str, dict] = {
     "default": {},
-    "huber": {"loss": "huber"},
+    "mse": {"loss": "mse"},
     "cm-huber": {
         "loss": "huber", "standardize": False, "coding": TargetCoding(position_scale=(100, 100))
     },
-    "no-dropout": {"head": HeadSpec(dropout=0.0)},
+    "dropout0.2": {"head": HeadSpec(dropout=0.2)},
     "wide": {"head": HeadSpec(reduce=128, hidden=512)},
+    "lr3e-4": {"lr": 3e-4},
     "pooled": {"head": HeadSpec(kind="pooled", hidden=512)},
     "batch256": {"batch_size": 256, "lr": 2e-3},
     "finetune1": {"tail_blocks": 1},

@@ -31,7 +31,7 @@ class HeadSpec:
     kind: str = "spatial"
     reduce: int = 64
     hidden: int = 256
-    dropout: float = 0.2
+    dropout: float = 0.0  # the paper's head uses 0.2; on frozen features 0 measured better
 
     def __post_init__(self) -> None:
         if self.kind not in HEADS:

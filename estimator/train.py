@@ -34,8 +34,8 @@ class TrainConfig:
 
     input_size: (width, height) px the images are resized to, None for as stored.
     joint: one head for all targets (one backbone pass, one model) instead of one per target.
-    loss: ``mse`` on the coded targets, or ``huber`` (quadratic up to 1 cm or 1°, linear
-    beyond, so a few gross errors do not dominate).
+    loss: ``mse``, or ``huber`` (quadratic up to 3 mm or 1°, linear beyond, so a few gross
+    errors do not dominate); residuals in units of 3 mm and 1° (LOSS_UNIT_M, LOSS_UNIT_DEG).
     standardize: code positions by the training part's mean and standard deviation instead
     of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
@@ -103,8 +103,8 @@ PRESET_CONFIGS: dict[str, TrainConfig] = {
         batch_size=32,
     ),
     # EfficientNet-Lite0 features with their spatial layout, one head for the whole pose,
-    # θ on the circle, standardised positions.
-    "default": TrainConfig(loss="mse"),
+    # θ on the circle, standardised positions, a loss robust to gross errors.
+    "default": TrainConfig(),
 }
 
 
@@ -241,6 +241,14 @@ def _tail_output_shape(tail: Tail, trunk_shape: tuple[int, ...]) -> tuple[int, i
     return int(c), int(h), int(w)
 
 
+# Residuals enter the loss in units of what the estimate is for: 3 mm of position weigh as
+# much as 1° of heading (the accuracy goals: 5 mm and 1° on the whole field, 1.5 mm and 0.5°
+# on the small square). Coding positions by their spread keeps the outputs well conditioned;
+# this keeps the balance between targets independent of that spread.
+LOSS_UNIT_M = 0.003
+LOSS_UNIT_DEG = 1.0
+
+
 def _loss(
     config: TrainConfig,
     coding: TargetCoding,
@@ -249,14 +257,14 @@ def _loss(
     goal: torch.Tensor,
 ) -> torch.Tensor:
     residual = out - goal
+    if target == "position":
+        residual = residual / residual.new_tensor(coding.position_scale) / LOSS_UNIT_M
+    elif coding.angle == "circle":
+        residual = residual * (180.0 / math.pi) / LOSS_UNIT_DEG  # chord ≈ arc for small errors
+    else:
+        residual = residual / LOSS_UNIT_DEG
     if config.loss == "mse":
         return residual.pow(2).mean()
-    # Residuals in comparable units, cm (position) and ≈ degrees (cos θ, sin θ × 180/π), so
-    # one threshold of 1 means 1 cm or 1°.
-    if target == "position":
-        residual = residual / residual.new_tensor(coding.position_scale) * 100.0
-    elif coding.angle == "circle":
-        residual = residual * (180.0 / math.pi)
     return torch.nn.functional.huber_loss(residual, torch.zeros_like(residual), delta=1.0)
 
 
