@@ -299,21 +299,22 @@ def write_report(
         lines += [f"- {k}: {_info(v)}" for k, v in runs_info.items()]
         lines.append("")
     if true is not None and pred is not None:
-        plot_pred_vs_true(true, pred, out / PRED_VS_TRUE_PNG)
-        plot_error_heatmap(true, pred, out / ERROR_HEATMAP_PNG, field_extent)
-        plot_theta_histogram(true, pred, out / THETA_HISTOGRAM_PNG)
-        lines += [
-            "## Plots",
-            "",
-            f"From one test set ({len(true)} images).",
-            "",
-            f"![Predicted vs true]({PRED_VS_TRUE_PNG})",
-            "",
-            f"![Position error over the field]({ERROR_HEATMAP_PNG})",
-            "",
-            f"![Heading errors]({THETA_HISTOGRAM_PNG})",
-            "",
-        ]
+        # A model of one target leaves the other NaN: only the plots of what it estimates.
+        has_pos = bool(np.isfinite(pred[:, :2]).all())
+        has_theta = bool(np.isfinite(pred[:, 2]).all())
+        plots = []
+        if has_pos and has_theta:
+            plot_pred_vs_true(true, pred, out / PRED_VS_TRUE_PNG)
+            plots.append(("Predicted vs true", PRED_VS_TRUE_PNG))
+        if has_pos:
+            plot_error_heatmap(true, pred, out / ERROR_HEATMAP_PNG, field_extent)
+            plots.append(("Position error over the field", ERROR_HEATMAP_PNG))
+        if has_theta:
+            plot_theta_histogram(true, pred, out / THETA_HISTOGRAM_PNG)
+            plots.append(("Heading errors", THETA_HISTOGRAM_PNG))
+        lines += ["## Plots", "", f"From one test set ({len(true)} images).", ""]
+        for alt, name in plots:
+            lines += [f"![{alt}]({name})", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path

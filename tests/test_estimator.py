@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import threading
+import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -130,6 +132,21 @@ def test_paper_preset_without_weights_stops_with_the_reason(tiny: Path, tmp_path
     assert not (tmp_path / "m").exists()
 
 
+def test_train_command_for_one_target(tiny: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "pos"
+    args = ["train", str(tiny), "--out", str(out), "--target", "position", "--repeats", "1"]
+    assert main([*args, "--epochs", "2", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "MAE x [m]" in printed and f"wrote {out}" in printed
+    info = json.loads((out / "model.json").read_text())
+    assert info["network"]["targets"] == ["position"]
+    assert info["training"]["repetitions"][0]["models"][0]["epochs"] == 2
+    pose = PoseEstimator.load(out).predict_batch(
+        [load_image(tiny / json.loads((out / "split.json").read_text())["test"][0])]
+    )[0]
+    assert np.isfinite(pose[:2]).all() and np.isnan(pose[2])  # no heading estimated
+
+
 def test_saved_model_predicts_what_it_was_tested_with(trained, model_dir: Path, tiny: Path) -> None:
     estimator = PoseEstimator.load(model_dir)
     rep = trained.repetitions[0]
@@ -200,6 +217,32 @@ def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
     trunk_features(ds, files[::-1], Trunk(), key, progress=False)
     trunk_features(ds, files, Trunk(), replace(key, weights_sha256="v" * 64), progress=False)
     assert sum(calls) == 42
+
+
+def test_two_runs_on_one_dataset_share_one_extraction(tiny: Path) -> None:
+    ds = open_dataset(tiny)
+    files = [r.file for r in ds.rows[:16]]
+    key = TrunkKey("efficientnet_lite0", "s" * 64, SIZE, 0)
+    calls = []
+    started = threading.Event()
+
+    class SlowTrunk(torch.nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            started.set()
+            calls.append(len(x))
+            time.sleep(0.05)
+            return x.mean(dim=(2, 3), keepdim=True)
+
+    results = []
+    first = threading.Thread(
+        target=lambda: results.append(trunk_features(ds, files, SlowTrunk(), key, progress=False))
+    )
+    first.start()
+    started.wait()
+    second = np.array(trunk_features(ds, files, SlowTrunk(), key, progress=False))
+    first.join()
+    assert sum(calls) == 1 + 16  # one extraction; the second run waited and read it
+    np.testing.assert_array_equal(np.array(results[0]), second)
 
 
 def test_interrupted_extraction_resumes(tiny: Path) -> None:
