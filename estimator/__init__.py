@@ -1,4 +1,4 @@
-"""The CNN pose estimator: datasets (collection, format), and later training and inference."""
+"""The CNN pose estimator: datasets (collection, format), training, evaluation, inference."""
 
 from estimator.dataset import DEFAULT_SIZE, Dataset, DatasetError, Row, open_dataset
 from estimator.freespace import FREE_SPACE_RULE, FreeSpace, free_space
@@ -19,6 +19,19 @@ def __getattr__(name: str):
         from estimator.shards import merge
 
         return merge
+    # These need PyTorch.
+    if name in ("PoseEstimator", "Estimate"):
+        import estimator.inference as inference
+
+        return getattr(inference, name)
+    if name in ("train", "TrainConfig"):
+        import estimator.train as training
+
+        return getattr(training, name)
+    if name == "evaluate":
+        from estimator.evaluate import evaluate
+
+        return evaluate
     raise AttributeError(f"module 'estimator' has no attribute {name!r}")
 
 
@@ -29,14 +42,19 @@ __all__ = [
     "AmbiguityJudge",
     "Dataset",
     "DatasetError",
+    "Estimate",
     "FreeSpace",
+    "PoseEstimator",
     "PoseJob",
     "Row",
     "SamplingSpec",
+    "TrainConfig",
     "collect",
+    "evaluate",
     "free_space",
     "make_spec",
     "merge",
     "open_dataset",
     "poses",
+    "train",
 ]

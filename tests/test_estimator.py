@@ -168,6 +168,17 @@ def test_saved_model_predicts_what_it_was_tested_with(trained, model_dir: Path, 
         assert (model_dir / name).stat().st_size > 0
 
 
+def test_a_model_of_another_scene_warns(model_dir: Path, caplog) -> None:
+    import estimator
+
+    trained_on = json.loads((model_dir / "model.json").read_text())["dataset"]["scene_hash"]
+    with caplog.at_level("WARNING"):
+        estimator.PoseEstimator.load(model_dir, scene_hash=trained_on)
+        assert not caplog.records
+        estimator.PoseEstimator.load(model_dir, scene_hash="0" * 64)
+    assert "trained on another scene" in caplog.text
+
+
 def test_decoding_keeps_headings_on_the_circle() -> None:
     theta = torch.tensor([math.pi, -math.pi + 1e-6, 3.0, -3.0, 0.0], dtype=torch.float64)
     poses = torch.stack([torch.zeros(5), torch.zeros(5), theta.float()], dim=1).double()
