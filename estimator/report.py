@@ -56,7 +56,7 @@ def table1(summary: Summary, title: str, format: Format = "markdown") -> str:
             cols.append((_NAMES[metric], _SYMBOL[comp] + unit))
             m, s = summary.stat(f"{comp}.{metric}")
             avg.append(_num(m, d))
-            std.append(_num(s, d))
+            std.append(_spread(summary, s, d))
     return _titled(title, _render(cols, [avg, std], format, label_cols=1), format)
 
 
@@ -84,7 +84,7 @@ def table2(
             row = [_NAMES[metric] if i == 0 else "", _SYMBOL[comp] + unit]
             for name in names:
                 m, s = summaries[name].stat(f"{comp}.{metric}")
-                row += [_num(m, d), _num(s, d)]
+                row += [_num(m, d), _spread(summaries[name], s, d)]
             rows.append(row)
     for label, values in (extra_rows or {}).items():
         row = [label, ""]
@@ -282,7 +282,7 @@ def write_report(
     else:
         lines += [table2(named, extra_rows, title="Results per dataset"), ""]
     lines += [
-        "Avg. and Std. Dev. are over repetitions (sample std, 0 for one run). x, y in metres, "
+        "Avg. and Std. Dev. are over repetitions (sample std; — for one run). x, y in metres, "
         "θ in degrees; θ errors are taken on the circle, and θ's R² uses deviations from the "
         "circular mean.",
         "",
@@ -356,6 +356,11 @@ def _value(v: Any) -> str:
     if isinstance(v, (float, np.floating)):
         return _num(float(v), 2)
     return str(v)
+
+
+def _spread(summary: Summary, std: float, decimals: int) -> str:
+    """A Std. Dev. cell: a dash for one run, which has no spread to show."""
+    return "—" if summary.repetitions < 2 else _num(std, decimals)
 
 
 def _num(v: float, decimals: int) -> str:

@@ -119,16 +119,16 @@ def test_table2_cells(summary: Summary) -> None:
     )
     head = _cells(t, "10 mm Avg.")
     assert head[2:] == ["10 mm Avg.", "10 mm Std. Dev.", "5 mm Avg.", "5 mm Std. Dev."]
-    assert _cells(t, "MAE x [m]") == ["MAE", "x [m]", "0.0100", "0.0040", "0.0200", "0.0000"]
-    assert _cells(t, "y [m]")[2:] == ["0.0070", "0.0028", "0.0140", "0.0000"]
+    assert _cells(t, "MAE x [m]") == ["MAE", "x [m]", "0.0100", "0.0040", "0.0200", "—"]
+    assert _cells(t, "y [m]")[2:] == ["0.0070", "0.0028", "0.0140", "—"]
     assert _cells(t, "RMSE x [m]")[2:4] == ["0.0211", "0.0084"]
-    assert _cells(t, "NRMSE x") == ["NRMSE", "x", "0.0150", "0.0060", "0.0300", "0.0000"]
-    assert _cells(t, "R² x")[2:] == ["0.997", "0.000", "0.997", "0.000"]
+    assert _cells(t, "NRMSE x") == ["NRMSE", "x", "0.0150", "0.0060", "0.0300", "—"]
+    assert _cells(t, "R² x")[2:] == ["0.997", "0.000", "0.997", "—"]
     lines = t.splitlines()
     theta_rows = [_cells(ln, "") for ln in lines if "| θ" in ln]
     assert [r[1] for r in theta_rows] == ["θ [°]", "θ [°]", "θ", "θ"]
-    assert theta_rows[0][2:] == ["6.05", "2.42", "12.10", "0.00"]
-    assert theta_rows[2][2:] == ["0.03", "0.00", "0.03", "0.00"]  # NRMSE θ: 2 decimals
+    assert theta_rows[0][2:] == ["6.05", "2.42", "12.10", "—"]
+    assert theta_rows[2][2:] == ["0.03", "0.00", "0.03", "—"]  # NRMSE θ: 2 decimals
     assert _cells(t, "Quantity of images")[2:] == ["8306", "", "33291", ""]
     assert _cells(t, "Training time (Position) [s]")[2:] == ["678.63", "80.85", "", ""]
     assert _cells(t, "Inference time [ms]")[2:] == ["2.95", "0.74", "2.02", "0.07"]
