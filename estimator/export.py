@@ -6,6 +6,7 @@ import contextlib
 import io
 import json
 import logging
+import warnings
 from pathlib import Path
 
 import torch
@@ -30,7 +31,9 @@ def export_onnx(model_dir: str | Path, path: str | Path) -> Path:
     # The exporter reports progress on stdout and mentions torchvision's missing operators in
     # its log: neither concerns this graph.
     logging.getLogger("torch.onnx").setLevel(logging.ERROR)
-    with contextlib.redirect_stdout(io.StringIO()):
+    with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+        # torch 2.13's exporter calls its own deprecated pytree API; nothing of ours to fix.
+        warnings.filterwarnings("ignore", message=r".*LeafSpec.*", category=FutureWarning)
         program = torch.onnx.export(
             loaded.model,
             example,

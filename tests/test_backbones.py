@@ -160,6 +160,8 @@ def test_lite0_loader_is_strict(tmp_path: Path) -> None:
         load_efficientnet_lite0(path)
 
 
+# torch 2.13's exporter calls its own deprecated pytree API (estimator.export filters it too).
+@pytest.mark.filterwarnings("ignore:.*LeafSpec.*:FutureWarning")
 def test_lite0_onnx_export_matches(lite0, tmp_path: Path) -> None:
     onnxruntime = pytest.importorskip("onnxruntime")
     x = preprocess_lite0(_rgb(48, 64, seed=3))
