@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from estimator.options import HEADS, TARGETS  # noqa: F401  (TARGETS: re-exported)
+from estimator.options import HEADS
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,6 @@ GROSS_POS_M = 0.1  # a position error above this counts as gross
 GROSS_THETA_DEG = 10.0  # so does a heading error above this (absolute)
 
 # The project's wrap (math.remainder, exact at the ±π boundary), applied elementwise.
-_wrap_rad = wrap_angles
 
 
 @dataclass(frozen=True)
@@ -120,7 +119,7 @@ class Summary:
 
 def wrap_degrees(a: float | np.ndarray) -> float | np.ndarray:
     """Angle(s) in degrees wrapped to (−180, 180]; a float for a scalar, else an array."""
-    w = np.degrees(_wrap_rad(np.radians(np.asarray(a, dtype=float))))
+    w = np.degrees(wrap_angles(np.radians(np.asarray(a, dtype=float))))
     return float(w) if w.ndim == 0 else w
 
 
@@ -133,7 +132,7 @@ def position_errors(true: np.ndarray, pred: np.ndarray) -> np.ndarray:
 def heading_errors(true: np.ndarray, pred: np.ndarray) -> np.ndarray:
     """Signed heading error pred − true (°), wrapped to (−180, 180]; poses as position_errors."""
     t, p = check_poses(true, pred)
-    return np.degrees(_wrap_rad(p[:, 2] - t[:, 2]))
+    return np.degrees(wrap_angles(p[:, 2] - t[:, 2]))
 
 
 def pose_metrics(true: np.ndarray, pred: np.ndarray) -> PoseMetrics:
@@ -159,10 +158,10 @@ def pose_metrics(true: np.ndarray, pred: np.ndarray) -> PoseMetrics:
     if n == 0:
         raise ValueError("pose metrics need at least one pose")
     pos = np.hypot(p[:, 0] - t[:, 0], p[:, 1] - t[:, 1])
-    th_true = np.degrees(_wrap_rad(t[:, 2]))
-    th_err = np.degrees(_wrap_rad(p[:, 2] - t[:, 2]))
+    th_true = np.degrees(wrap_angles(t[:, 2]))
+    th_err = np.degrees(wrap_angles(p[:, 2] - t[:, 2]))
     mean_dir = math.atan2(float(np.mean(np.sin(t[:, 2]))), float(np.mean(np.cos(t[:, 2]))))
-    th_dev = np.degrees(_wrap_rad(t[:, 2] - mean_dir))
+    th_dev = np.degrees(wrap_angles(t[:, 2] - mean_dir))
     abs_th = np.abs(th_err)
     return PoseMetrics(
         x=_component(t[:, 0], p[:, 0] - t[:, 0], t[:, 0] - t[:, 0].mean()),

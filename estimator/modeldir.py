@@ -103,11 +103,16 @@ def save_model(folder: str | Path, model: PoseModel, info: dict[str, Any]) -> Pa
     tmp = folder / (WEIGHTS + ".tmp")
     torch.save(model.state_dict(), tmp)
     os.replace(tmp, folder / WEIGHTS)
+    write_info(folder, info)
+    return folder
+
+
+def write_info(folder: Path, info: dict[str, Any]) -> None:
+    """Write (or rewrite) model.json alone, atomically."""
     full = {"kind": KIND, "format": FORMAT_VERSION, **info}
     tmp = folder / (INFO + ".tmp")
     tmp.write_text(json.dumps(full, indent=1, allow_nan=False) + "\n")
     os.replace(tmp, folder / INFO)
-    return folder
 
 
 def read_info(folder: str | Path) -> dict[str, Any]:

@@ -15,7 +15,7 @@ from estimator.dataset import MANIFEST
 from estimator.features import file_sha256, load_image
 from estimator.inference import PoseEstimator, time_inference
 from estimator.metrics import summarize
-from estimator.modeldir import WEIGHTS, LoadedModel, network_info, save_model
+from estimator.modeldir import WEIGHTS, LoadedModel, network_info, save_model, write_info
 from estimator.network import PoseHeads, PoseModel, Tail
 from estimator.train import TrainResult
 
@@ -77,7 +77,7 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     timing = time_inference(estimator, images)
     size_mb = (out / WEIGHTS).stat().st_size / 1e6
     info["inference"] = {**timing, "images": len(images), "model_mb": size_mb}
-    save_model(out, model, info)  # again, now with the timings measured on the saved model
+    write_info(out, info)  # now with the timings and the size of the saved weights
     extra = _extra_rows(result, timing, size_mb)
     name = ds.folder.name
     (out / "metrics.json").write_text(

@@ -210,7 +210,7 @@ def train(
         fits = []
         for group in groups:
             desc = f"repeat {r + 1}/{config.repeats} {'+'.join(group)}"
-            fits.append(fit(heads, group, feats, poses, tr, va, config, desc, progress))
+            fits.append(fit(heads, group, feats, poses, tr, va, config, desc, progress, seed))
         pred = predict_features(heads, feats[te])
         m = pose_metrics(poses[te], pred)
         log(
@@ -278,6 +278,7 @@ def fit(
     config: TrainConfig,
     desc: str = "train",
     progress: bool = True,
+    seed: int = 0,
 ) -> FitResult:
     """Train the tail and the heads of `targets` in place; the best validation epoch is kept.
 
@@ -299,7 +300,8 @@ def fit(
     )
     poses_t = torch.from_numpy(poses).float()
     goals = {t: heads.coding.encode(t, poses_t) for t in targets}
-    gen = torch.Generator().manual_seed(int(train_idx[0]) if len(train_idx) else 0)
+    gen = torch.Generator().manual_seed(seed)
+    val_feats = feats[torch.from_numpy(val_idx)]  # gathered once, read every epoch
     best, best_state, best_epoch, history = math.inf, None, 0, []
     bar = tqdm(range(config.max_epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
     for epoch in bar:
@@ -319,7 +321,7 @@ def fit(
             opt.step()
             total += float(loss.detach()) * len(idx)
             count += len(idx)
-        monitor = _val_mae(heads, targets, feats[torch.from_numpy(val_idx)], poses[val_idx])
+        monitor = _val_mae(heads, targets, val_feats, poses[val_idx])
         sched.step(monitor)
         history.append(
             {"epoch": epoch + 1, "loss": total / max(count, 1), "val_mae": monitor,

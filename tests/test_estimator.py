@@ -36,32 +36,24 @@ SIZE = (64, 48)
 FAST = {"repeats": 2, "max_epochs": 12, "batch_size": 32}
 
 
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
-    """5 × 5 spots × 8 headings around the field centre, 64×48 px."""
-    out = tmp_path_factory.mktemp("tiny")
-    spec = make_spec(
-        free_space(bundled, bundled.camera.robot),
-        region=(-0.02, -0.02, 0.02, 0.02),
-        grid=0.01,
-        rotations=8,
-    )
+def _collect(out: Path, scene: scenes.Scene, **sampling) -> Path:
+    """A dataset of the bundled scene's 4 cm square at the field centre, 64×48 px."""
+    space = free_space(scene, scene.camera.robot)
+    spec = make_spec(space, region=(-0.02, -0.02, 0.02, 0.02), **sampling)
     collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
     return out
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
+    """5 × 5 spots × 8 headings."""
+    return _collect(tmp_path_factory.mktemp("tiny"), bundled, grid=0.01, rotations=8)
 
 
 @pytest.fixture(scope="module")
 def other(tmp_path_factory, bundled: scenes.Scene) -> Path:
     """Off-grid poses in the same square: a second dataset."""
-    out = tmp_path_factory.mktemp("other")
-    spec = make_spec(
-        free_space(bundled, bundled.camera.robot),
-        region=(-0.02, -0.02, 0.02, 0.02),
-        random=12,
-        seed=3,
-    )
-    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
-    return out
+    return _collect(tmp_path_factory.mktemp("other"), bundled, random=12, seed=3)
 
 
 @pytest.fixture(scope="module")
