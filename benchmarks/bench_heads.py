@@ -35,6 +35,7 @@ VARIANTS: dict[str, dict] = {
     },
     "dropout0.2": {"head": HeadSpec(dropout=0.2)},
     "wide": {"head": HeadSpec(reduce=128, hidden=512)},
+    "xwide": {"head": HeadSpec(reduce=128, hidden=1024)},
     "lr3e-4": {"lr": 3e-4},
     "pooled": {"head": HeadSpec(kind="pooled", hidden=512)},
     "batch256": {"batch_size": 256, "lr": 2e-3},

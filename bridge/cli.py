@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 
+from bridge.serve import add_commands as add_serve_commands
 from estimator.cli import add_commands as add_estimator_commands
 from estimator.dataset import DatasetError
 from scenes import SceneError
@@ -24,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_scene_commands(sub)
     add_estimator_commands(sub)
+    add_serve_commands(sub)
     return parser
 
 

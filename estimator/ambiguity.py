@@ -21,10 +21,10 @@ import cv2
 import numpy as np
 
 from scenes import CameraModel, Pose3D, Scene
+from scenes.camera import SIMTWO_FRAME
 from scenes.markers import ARUCO_DICTIONARY, decoded_ids
 from scenes.world import World
 
-SIMTWO_FRAME = (640, 480)
 # Pixels around a marker that its detection depends on: the adaptive threshold looks 11 px
 # around a pixel (23 px windows), and 12 px proved too few (measured: a patch missed a marker
 # the frame decoded); 16 px matched the frame on every pose measured.

@@ -32,7 +32,7 @@ import cv2
 from tqdm import tqdm
 
 import scenes
-from estimator.ambiguity import SIMTWO_FRAME, AmbiguityJudge
+from estimator.ambiguity import AmbiguityJudge
 from estimator.dataset import (
     DEFAULT_SIZE,
     FORMAT_VERSION,
@@ -47,6 +47,7 @@ from estimator.dataset import (
 )
 from estimator.freespace import FREE_SPACE_RULE, free_space
 from estimator.sampling import PoseJob, SamplingSpec, poses
+from scenes.camera import SIMTWO_FRAME
 from scenes.markers import decoded_ids
 
 # Poses per task sent to a worker: large enough that the pool's own messaging costs little,

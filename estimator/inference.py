@@ -66,6 +66,12 @@ class PoseEstimator:
         if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
             raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
         if (rgb.shape[1], rgb.shape[0]) != self.input_size:
+            (w, h), (mw, mh) = (rgb.shape[1], rgb.shape[0]), self.input_size
+            if abs(w * mh - h * mw) > 0.01 * h * mw:  # resizing would distort the view
+                raise ValueError(
+                    f"a {w}×{h} image does not show the camera's field of view: the model "
+                    f"takes {mw}×{mh} and images of that aspect ratio (SimTwo's 640×480)"
+                )
             rgb = cv2.resize(rgb, self.input_size, interpolation=cv2.INTER_AREA)
         return rgb.astype(np.float32)
 

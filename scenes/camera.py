@@ -12,6 +12,7 @@ from scenes.transforms import rotation
 
 SIMTWO_WIDTH = 640
 SIMTWO_HEIGHT = 480
+SIMTWO_FRAME = (SIMTWO_WIDTH, SIMTWO_HEIGHT)  # width, height: every SimTwo camera frame
 PX_PER_FOCAL_UNIT = 2 * 96 / 25.4  # GLScene at 96 DPI: pixel focal length per focal-length unit
 
 
