@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 import pytest
+from helpers import FAST, collect_square
 
 import scenes
 
@@ -49,3 +50,25 @@ def pro2022_world(pro2022: scenes.Scene):
 def bundled_world(bundled: scenes.Scene):
     with scenes.World(bundled) as world:
         yield world
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
+    """A tiny dataset: 5 × 5 spots 1 cm apart × 8 headings, 64×48 px."""
+    return collect_square(tmp_path_factory.mktemp("tiny"), bundled, grid=0.01, rotations=8)
+
+
+@pytest.fixture(scope="session")
+def trained(tiny: Path):
+    """The default preset trained on `tiny` with the FAST settings."""
+    from estimator.train import resolve_config, train
+
+    return train(tiny, resolve_config("default", **FAST), progress=False, log=lambda _: None)
+
+
+@pytest.fixture(scope="session")
+def model_dir(trained, tmp_path_factory) -> Path:
+    """`trained` saved as a model directory."""
+    from estimator.results import save_training
+
+    return save_training(trained, tmp_path_factory.mktemp("model") / "m", progress=False)

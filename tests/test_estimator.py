@@ -15,55 +15,26 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from helpers import SIZE, collect_square
 
 import scenes
 from bridge.cli import main
 from estimator.backbones import BACKBONES, VGG16Features
-from estimator.collect import collect
 from estimator.dataset import open_dataset
 from estimator.evaluate import evaluate
 from estimator.features import TrunkKey, load_image, trunk_features
-from estimator.freespace import free_space
 from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import save_training
-from estimator.sampling import make_spec
 from estimator.train import resolve_config, train
 from scenes.markers import aruco_detector, decoded_ids
-
-SIZE = (64, 48)
-FAST = {"repeats": 2, "max_epochs": 12, "batch_size": 32}
-
-
-def _collect(out: Path, scene: scenes.Scene, **sampling) -> Path:
-    """A dataset of the bundled scene's 4 cm square at the field centre, 64×48 px."""
-    space = free_space(scene, scene.camera.robot)
-    spec = make_spec(space, region=(-0.02, -0.02, 0.02, 0.02), **sampling)
-    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
-    return out
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
-    """5 × 5 spots × 8 headings."""
-    return _collect(tmp_path_factory.mktemp("tiny"), bundled, grid=0.01, rotations=8)
 
 
 @pytest.fixture(scope="module")
 def other(tmp_path_factory, bundled: scenes.Scene) -> Path:
     """Off-grid poses in the same square: a second dataset."""
-    return _collect(tmp_path_factory.mktemp("other"), bundled, random=12, seed=3)
-
-
-@pytest.fixture(scope="module")
-def trained(tiny: Path):
-    return train(tiny, resolve_config("default", **FAST), progress=False, log=lambda _: None)
-
-
-@pytest.fixture(scope="module")
-def model_dir(trained, tmp_path_factory) -> Path:
-    return save_training(trained, tmp_path_factory.mktemp("model") / "m", progress=False)
+    return collect_square(tmp_path_factory.mktemp("other"), bundled, random=12, seed=3)
 
 
 @pytest.fixture(scope="module")
