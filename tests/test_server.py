@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zmq
-from helpers import ServerProcess, start_server
 from test_protocol import simtwo_decode
 
 import scenes
 from bridge import protocol
 from bridge.client import Client
 from bridge.frames import rgb_to_simtwo_frame
+from bridge.launch import ServerProcess, start_server
 from estimator.dataset import open_dataset
 from estimator.inference import PoseEstimator
 from scenes import Pose2D
