@@ -1,13 +1,13 @@
 """Round-trip latency and saturation throughput of `simtwo-bridge serve`, from a client process.
 
-Usage: python benchmarks/bench_bridge.py --model MODEL_DIR [--threads N ...] [--requests N]
-                                         [--seconds S]
+Usage: python benchmarks/bench_bridge.py --model MODEL_DIR [--threads N ...]
+                                         [--runtimes onnx torch] [--requests N] [--seconds S]
 
-For each network thread count, the script first times the estimator in this process (the
-baseline: render + estimate, and estimate alone on a 640×480 image, at that thread count,
-with no server running), then starts the server as a subprocess and, as its client, measures
-the round trip of sequential requests: a pose to render over UDP and over ZeroMQ, a 640×480
-image over ZeroMQ (rgb24, jpeg). Last, 4 clients send as fast as they can for --seconds; the
+For each runtime and network thread count, the script starts the server as a subprocess and, as its
+client, measures the round trip of sequential requests: a pose to render over UDP and over
+ZeroMQ, a 640×480 image over ZeroMQ (rgb24, jpeg). The baseline is the same work (render +
+estimate, or estimate) done in this process at the same thread count, timed in blocks that
+alternate with the requests'. Last, 4 clients send as fast as they can for --seconds; the
 answered requests per second is the throughput at saturation. Prints Markdown tables.
 """
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import itertools
 import platform
 import socket
 import tempfile
@@ -30,6 +31,7 @@ from bridge.client import Client
 from bridge.launch import start_server
 from estimator.freespace import free_space
 from estimator.inference import PoseEstimator
+from estimator.options import RUNTIMES
 from estimator.sampling import make_spec, poses
 
 
@@ -45,36 +47,30 @@ def _stats(ms: list[float]) -> tuple[float, float]:
     return float(np.percentile(ms, 50)), float(np.percentile(ms, 99))
 
 
-def _baseline(model: Path, poses, frames) -> dict[str, tuple[float, float]]:
-    estimator = PoseEstimator.load(model)
-    scene = scenes.load(scenes.BUNDLED_SCENE)
-    out = {}
-    with scenes.World(scene, width=estimator.input_size[0], height=estimator.input_size[1]) as w:
-        estimator.predict(w.render(poses[0]))
-        times = []
-        for p in poses:
-            t0 = time.perf_counter()
-            estimator.predict(w.render(p))
-            times.append((time.perf_counter() - t0) * 1000)
-        out["render + estimate"] = _stats(times)
-    times = []
-    for rgb in frames:
+def _timed(fn, items) -> list[float]:
+    out = []
+    for item in items:
         t0 = time.perf_counter()
-        estimator.predict(rgb)
-        times.append((time.perf_counter() - t0) * 1000)
-    out["estimate 640×480"] = _stats(times)
+        fn(item)
+        out.append((time.perf_counter() - t0) * 1000)
     return out
 
 
-def _round_trips(client: Client, items, **kw) -> tuple[float, float]:
-    times = []
-    for item in items:
-        t0 = time.perf_counter()
-        reply = client.query(**{kw["key"]: item}, **kw.get("extra", {}))
-        times.append((time.perf_counter() - t0) * 1000)
-        if not reply.ok:
-            raise RuntimeError(reply.error)
-    return _stats(times)
+def _compare(local, remote, items, block: int = 25) -> tuple[list[float], list[float]]:
+    """Times of `local(item)` (the baseline) and `remote(item)` over `items`, in alternating
+    blocks so that both see the same machine."""
+    base, bridge = [], []
+    local(items[0])
+    remote(items[0])
+    for i in range(0, len(items), block):
+        base += _timed(local, items[i : i + block])
+        bridge += _timed(remote, items[i : i + block])
+    return base, bridge
+
+
+def _checked(reply) -> None:
+    if not reply.ok:
+        raise RuntimeError(reply.error)
 
 
 def _saturate(server: tuple[str, int], pose, seconds: float, clients: int = 4):
@@ -111,10 +107,42 @@ def _saturate(server: tuple[str, int], pose, seconds: float, clients: int = 4):
     return sum(answered) / seconds, sum(rejected) / max(total, 1)
 
 
+def _measure(runtime: str, threads: int, model: Path, scene, poses, frames, seconds: float):
+    """Rows (request, baseline ms, bridge ms) and the saturation figures at `threads`."""
+    torch.set_num_threads(threads)
+    estimator = PoseEstimator.load(model, runtime=runtime, threads=threads)
+    width, height = estimator.input_size
+    with tempfile.TemporaryDirectory() as tmp, scenes.World(scene, width=width,
+                                                            height=height) as mirror:  # fmt: skip
+        server = start_server(["--model", str(model), "--udp", "127.0.0.1:0", "--zmq",
+                               "tcp://127.0.0.1:0", "--threads", str(threads), "--runtime",
+                               runtime],
+                              Path(tmp) / "server.txt")  # fmt: skip
+        try:
+            with Client(f"udp://{server.udp[0]}:{server.udp[1]}") as udp, Client(server.zmq) as zq:
+
+                def render(pose):
+                    estimator.predict(mirror.render(pose))
+
+                rows = [
+                    ("UDP, pose", *_compare(render, lambda p: _checked(udp.query(p)), poses)),
+                    ("ZeroMQ, pose", *_compare(render, lambda p: _checked(zq.query(p)), poses)),
+                ]
+                for fmt in ("rgb24", "jpeg"):
+                    send = lambda rgb, f=fmt: _checked(zq.query(image=rgb, format=f))  # noqa: E731
+                    rows.append((f"ZeroMQ, 640×480 {fmt}",
+                                 *_compare(estimator.predict, send, frames * 4)))  # fmt: skip
+            rate, share = _saturate(server.udp, poses[0], seconds)
+        finally:
+            server.stop()
+    return rows, (rate, share, 1000.0 / _stats(rows[0][1])[0])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, required=True)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--runtimes", nargs="+", default=["onnx", "torch"], choices=RUNTIMES)
     ap.add_argument("--requests", type=int, default=200)
     ap.add_argument("--seconds", type=float, default=10.0)
     args = ap.parse_args()
@@ -124,41 +152,18 @@ def main() -> None:
         frames = [w.render(p) for p in poses[:50]]
     print(f"{datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"model {args.model}, {len(poses)} sequential requests per row\n")  # fmt: skip
-    print("| network threads | request | p50 [ms] | p99 [ms] | baseline p50 / p99 [ms] | "
+    print("| runtime, threads | request | p50 [ms] | p99 [ms] | baseline p50 / p99 [ms] | "
           "bridge adds (p50) [ms] |")  # fmt: skip
     print("|--:|---|--:|--:|--:|--:|")
     saturation = []
-    for threads in args.threads:
-        torch.set_num_threads(threads)
-        base = _baseline(args.model, poses, frames)
-        with tempfile.TemporaryDirectory() as tmp:
-            server = start_server(["--model", str(args.model), "--udp", "127.0.0.1:0", "--zmq",
-                                   "tcp://127.0.0.1:0", "--threads", str(threads)],
-                                  Path(tmp) / "server.txt")  # fmt: skip
-            try:
-                udp = f"udp://{server.udp[0]}:{server.udp[1]}"
-                rows = []
-                with Client(udp) as c:
-                    c.query(poses[0])
-                    rows.append(("UDP, pose", _round_trips(c, poses, key="pose"),
-                                 base["render + estimate"]))  # fmt: skip
-                with Client(server.zmq) as c:
-                    c.query(poses[0])
-                    rows.append(("ZeroMQ, pose", _round_trips(c, poses, key="pose"),
-                                 base["render + estimate"]))  # fmt: skip
-                    for fmt in ("rgb24", "jpeg"):
-                        rows.append((f"ZeroMQ, 640×480 {fmt}",
-                                     _round_trips(c, frames * 4, key="image",
-                                                  extra={"format": fmt}),
-                                     base["estimate 640×480"]))  # fmt: skip
-                for name, (p50, p99), (b50, b99) in rows:
-                    print(f"| {threads} | {name} | {p50:.1f} | {p99:.1f} | {b50:.1f} / {b99:.1f} "
-                          f"| {p50 - b50:+.2f} |", flush=True)  # fmt: skip
-                rate, share = _saturate(server.udp, poses[0], args.seconds)
-                saturation.append((threads, rate, share, 1000.0 / base["render + estimate"][0]))
-            finally:
-                server.stop()
-    print("\n| network threads | answered at saturation [1/s] | rejected [%] | "
+    for runtime, threads in itertools.product(args.runtimes, args.threads):
+        rows, sat = _measure(runtime, threads, args.model, scene, poses, frames, args.seconds)
+        for name, base, bridge in rows:
+            (b50, b99), (p50, p99) = _stats(base), _stats(bridge)
+            print(f"| {runtime}, {threads} | {name} | {p50:.1f} | {p99:.1f} | {b50:.1f} / "
+                  f"{b99:.1f} | {p50 - b50:+.2f} |", flush=True)  # fmt: skip
+        saturation.append((f"{runtime}, {threads}", *sat))
+    print("\n| runtime, threads | answered at saturation [1/s] | rejected [%] | "
           "baseline 1000 / p50 [1/s] |")  # fmt: skip
     print("|--:|--:|--:|--:|")
     for threads, rate, share, ideal in saturation:

@@ -8,7 +8,8 @@ import signal
 import sys
 from pathlib import Path
 
-from bridge.server import DEFAULT_HOST, DEFAULT_UDP_PORT, DEFAULT_ZMQ_PORT, Endpoints
+from bridge.endpoints import DEFAULT_HOST, DEFAULT_UDP_PORT, DEFAULT_ZMQ_PORT, Endpoints
+from estimator.options import RUNTIMES
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -58,9 +59,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=100.0,
         help="reject requests that waited longer than this (default 100)",
     )
-    s.add_argument("--threads", type=int, default=1,
-                   help="threads of the network (default 1: leaves a core to the sockets "
-                   "and the renderer; see docs/benchmarks.md)")  # fmt: skip
+    s.add_argument("--runtime", choices=RUNTIMES, default="onnx",
+                   help="what runs the network: onnx (onnxruntime, the default: several "
+                   "times faster on a CPU; the graph is cached as MODEL/model.onnx) or "
+                   "torch")  # fmt: skip
+    s.add_argument("--threads", type=int, default=None,
+                   help="threads of the network (default: as many as the runtime picks, one "
+                   "per core)")  # fmt: skip
     s.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
     s.set_defaults(func=_serve)
 
@@ -86,16 +91,19 @@ def _serve(args: argparse.Namespace) -> int:
     from bridge.service import PoseService
 
     logging.getLogger("bridge").setLevel(logging.INFO)
-    torch.set_num_threads(max(1, args.threads))
+    if args.threads is not None:
+        torch.set_num_threads(max(1, args.threads))
     endpoints = endpoints_from_args(args)
-    service = PoseService.open(args.model, args.scene, renderer=args.renderer)
+    service = PoseService.open(args.model, args.scene, renderer=args.renderer,
+                               runtime=args.runtime, threads=args.threads)  # fmt: skip
     try:
         server = Server(service, endpoints, backlog=args.backlog, max_wait_ms=args.max_wait_ms)
     except Exception:
         service.close()
         raise
     w, h = service.estimator.input_size
-    print(f"simtwo-bridge serve: model {args.model} ({w}×{h}), scene {service.scene.folder}")
+    print(f"simtwo-bridge serve: model {args.model} ({w}×{h}, {args.runtime}), "
+          f"scene {service.scene.folder}")  # fmt: skip
     for line in server.listening:
         print(f"listening: {line}")
     print("ready", flush=True)

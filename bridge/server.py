@@ -1,11 +1,11 @@
 """The pose server: UDP (SimTwo's text convention) and ZeroMQ request/reply in front of one
 estimator, with SimTwo's camera stream as an optional image source.
 
-Threads: the caller's thread does all socket input and every ZeroMQ send (ZeroMQ sockets
-belong to one thread); one worker thread renders and estimates (PyBullet and the network are
-used from that thread only); a third follows the camera stream. Requests go through a
-newest-first `Backlog`; bad ones are answered with an error at once, or dropped when they
-are not text. Nothing a client sends or fails to read grows the server's memory.
+Threads: the caller's thread renders and estimates (PyBullet and the network are used from
+that thread only); an I/O thread does all socket input and every ZeroMQ send on the ROUTER
+socket (a ZeroMQ socket belongs to one thread); a third follows the camera stream. Requests
+go through a newest-first `Backlog`; bad ones are answered with an error at once, or dropped
+when they are not text. Nothing a client sends or fails to read grows the server's memory.
 """
 
 from __future__ import annotations
@@ -21,32 +21,17 @@ import zmq
 from bridge import protocol
 from bridge.backlog import Backlog, Job
 from bridge.camera_stream import CameraStream
+from bridge.endpoints import Endpoints
 from bridge.protocol import Reply, error_reply
 from bridge.ratelog import RateLimitedLog
 from bridge.service import PoseService
 from bridge.textproto import ProtocolError, is_text
 
 log = logging.getLogger(__name__)
-DEFAULT_UDP_PORT = 9810
-DEFAULT_ZMQ_PORT = 5555
-DEFAULT_HOST = "127.0.0.1"
 MAX_ZMQ_MESSAGE = 32 * 2**20  # bytes: a 4096² raw image fits; larger ones drop the peer
 ZMQ_HWM = 64  # messages queued per peer each way; a peer that stops reading loses replies
 UDP_READ = 65536  # bytes read per datagram, so oversized ones can be told so
 _REPLIES = "inproc://simtwo-bridge-replies"
-
-
-@dataclass
-class Endpoints:
-    """Where the server listens. udp: (host, port), port 0 for any; reply_port: send UDP
-    replies to this port of the sender's host instead of its source port; zmq: a ZeroMQ
-    endpoint to bind (``tcp://host:port``, port 0 for any); simtwo_camera: SimTwo's camera
-    PUB endpoint to subscribe to."""
-
-    udp: tuple[str, int] | None = (DEFAULT_HOST, DEFAULT_UDP_PORT)
-    reply_port: int | None = None
-    zmq: str | None = None
-    simtwo_camera: str | None = None
 
 
 @dataclass
@@ -87,7 +72,7 @@ class Server:
         self._udp: socket.socket | None = None
         self._router: zmq.Socket | None = None
         self._replies: zmq.Socket | None = None
-        self._worker: threading.Thread | None = None
+        self._io: threading.Thread | None = None
         self._count_lock = threading.Lock()
         self.listening: list[str] = []
         try:
@@ -139,8 +124,8 @@ class Server:
     def close(self) -> None:
         """Stop the worker and the camera thread, close every socket."""
         self._stop.set()
-        if self._worker is not None:
-            self._worker.join(timeout=5.0)
+        if self._io is not None:
+            self._io.join(timeout=5.0)
         if self.service.camera is not None:
             self.service.camera.close()
         for sock in (self._router, self._replies):
@@ -154,9 +139,17 @@ class Server:
     # --- the loop -----------------------------------------------------------------------
 
     def serve(self) -> None:
-        """Answer requests until `stop()`; returns after the worker has finished."""
-        self._worker = threading.Thread(target=self._work, name="estimator", daemon=True)
-        self._worker.start()
+        """Answer requests until `stop()`. The network runs in the calling thread: PyTorch's
+        OpenMP threads are 2.5× slower driven from any other (docs/benchmarks.md)."""
+        self._io = threading.Thread(target=self._io_loop, name="bridge-io", daemon=True)
+        self._io.start()
+        try:
+            self._work()
+        finally:
+            self._stop.set()
+            self._io.join(timeout=5.0)
+
+    def _io_loop(self) -> None:
         poller = zmq.Poller()
         if self._udp is not None:
             poller.register(self._udp, zmq.POLLIN)
@@ -174,7 +167,6 @@ class Server:
             deadline = time.monotonic() - self.max_wait
             for job in self.backlog.expire(deadline):
                 self._reject(job, f"stale: waited more than {self.max_wait * 1000:.0f} ms")
-        self._worker.join(timeout=5.0)
 
     def _read_udp(self) -> None:
         for _ in range(256):  # then let the other sockets have a turn

@@ -47,11 +47,13 @@ class PoseService:
         scene: str | Path | None = None,
         camera: CameraStream | None = None,
         renderer: str = "tiny",
+        runtime: str = "onnx",
+        threads: int | None = None,
     ) -> PoseService:
         """Load `model` and `scene` (default: the bundled scene); warns when the model was
-        trained on another scene."""
+        trained on another scene. runtime and threads: as `PoseEstimator.load`."""
         loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
-        estimator = PoseEstimator.load(model, scene_hash=loaded.content_hash)
+        estimator = PoseEstimator.load(model, loaded.content_hash, runtime, threads)
         return cls(estimator, loaded, camera, renderer)
 
     def close(self) -> None:

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from estimator.modeldir import LoadedModel, load_model
+from estimator.options import RUNTIMES
 from scenes.markers import aruco_detector, decoded_ids
 
 log = logging.getLogger(__name__)
@@ -41,17 +42,38 @@ class PoseEstimator:
     by area averaging; markers are counted on the image as given.
     """
 
-    def __init__(self, loaded: LoadedModel) -> None:
+    def __init__(
+        self, loaded: LoadedModel, runtime: str = "torch", threads: int | None = None
+    ) -> None:
+        if runtime not in RUNTIMES:
+            raise ValueError(f"unknown runtime {runtime!r}; choose {' or '.join(RUNTIMES)}")
         self.loaded = loaded
         self.model = loaded.model
         self.info = loaded.info
         self.input_size = loaded.input_size
+        self.runtime = runtime
         self._detector = aruco_detector()
+        self._session = None
+        if runtime == "onnx":
+            from estimator.export import onnx_session
+
+            self._session = onnx_session(loaded, threads)
 
     @classmethod
-    def load(cls, folder: str | Path, scene_hash: str | None = None) -> PoseEstimator:
-        """Read a model directory; warn when `scene_hash` is not the scene it was trained on."""
-        estimator = cls(load_model(folder))
+    def load(
+        cls,
+        folder: str | Path,
+        scene_hash: str | None = None,
+        runtime: str = "torch",
+        threads: int | None = None,
+    ) -> PoseEstimator:
+        """Read a model directory; warn when `scene_hash` is not the scene it was trained on.
+
+        runtime: "torch" runs the network in PyTorch; "onnx" runs the same graph in
+        onnxruntime (several times faster on a CPU; the graph is cached in the directory).
+        threads: onnxruntime's intra-op threads (PyTorch's are set with torch.set_num_threads).
+        """
+        estimator = cls(load_model(folder), runtime, threads)
         trained_on = estimator.info.get("dataset", {}).get("scene_hash")
         if scene_hash is not None and trained_on not in (None, scene_hash):
             log.warning(
@@ -83,6 +105,8 @@ class PoseEstimator:
     def predict_batch(self, images: list[np.ndarray] | np.ndarray) -> np.ndarray:
         """Poses (N, 3) of (x m, y m, theta rad) for N RGB images; no marker count."""
         batch = np.stack([self.prepare(im) for im in images])
+        if self._session is not None:
+            return self._session.run(None, {"rgb": batch})[0].astype(np.float64)
         return self.model(torch.from_numpy(batch)).double().numpy()
 
     def predict(self, rgb: np.ndarray) -> Estimate:

@@ -22,7 +22,7 @@ from bridge.cli import main
 from estimator.backbones import BACKBONES, VGG16Features
 from estimator.dataset import open_dataset
 from estimator.evaluate import evaluate
-from estimator.features import TrunkKey, load_image, trunk_features
+from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
 from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
@@ -287,6 +287,36 @@ def test_onnx_gives_the_same_poses_as_pytorch(model_dir: Path, tiny: Path, tmp_p
     assert np.abs(dtheta).max() < 1e-4
     meta = session.get_modelmeta().custom_metadata_map
     assert json.loads(meta["simtwo_bridge.input_size"]) == list(SIZE)
+
+
+def test_onnx_runtime_estimates_as_pytorch_and_caches_its_graph(
+    model_dir: Path, tiny: Path, tmp_path: Path
+) -> None:
+    import onnx
+
+    folder = tmp_path / "m"
+    folder.mkdir()
+    for name in ("weights.pt", "model.json"):
+        (folder / name).write_bytes((model_dir / name).read_bytes())
+    rows = open_dataset(tiny).training_rows()[:4]
+    images = [load_image(tiny / r.file) for r in rows]
+    fast = PoseEstimator.load(folder, runtime="onnx")
+    graph = folder / "model.onnx"
+    props = {p.key: p.value for p in onnx.load(graph).metadata_props}
+    assert props["simtwo_bridge.weights_sha256"] == file_sha256(folder / "weights.pt")
+    expected = PoseEstimator.load(folder).predict_batch(images)
+    got = fast.predict_batch(images)
+    np.testing.assert_allclose(got[:, :2], expected[:, :2], atol=1e-4)
+    assert np.abs(np.remainder(got[:, 2] - expected[:, 2] + np.pi, 2 * np.pi) - np.pi).max() < 1e-4
+    assert fast.predict(images[0]).markers == PoseEstimator.load(folder).predict(images[0]).markers
+    made = graph.stat().st_mtime_ns
+    PoseEstimator.load(folder, runtime="onnx")
+    assert graph.stat().st_mtime_ns == made  # reused
+    graph.write_bytes(b"not a graph")
+    again = PoseEstimator.load(folder, runtime="onnx")  # made again, not an error
+    np.testing.assert_allclose(again.predict_batch(images), got, atol=1e-6)
+    with pytest.raises(ValueError, match="unknown runtime 'tflite'"):
+        PoseEstimator.load(folder, runtime="tflite")
 
 
 def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:

@@ -54,8 +54,9 @@ def server(model_dir: Path, camera_pub, tmp_path_factory) -> ServerProcess:
 
 
 @pytest.fixture(scope="module")
-def estimator(model_dir: Path) -> PoseEstimator:
-    return PoseEstimator.load(model_dir)
+def estimator(model_dir: Path, server: ServerProcess) -> PoseEstimator:
+    """The estimator as the server runs it (onnxruntime, the server's cached graph)."""
+    return PoseEstimator.load(model_dir, runtime="onnx")
 
 
 @pytest.fixture(scope="module")
