@@ -2,13 +2,15 @@
 
 Usage: python benchmarks/bench_bridge.py --model MODEL_DIR [--threads N ...]
                                          [--runtimes onnx torch] [--requests N] [--seconds S]
+                                         [--thread-check]
 
-For each runtime and network thread count, the script starts the server as a subprocess and, as its
-client, measures the round trip of sequential requests: a pose to render over UDP and over
-ZeroMQ, a 640×480 image over ZeroMQ (rgb24, jpeg). The baseline is the same work (render +
-estimate, or estimate) done in this process at the same thread count, timed in blocks that
-alternate with the requests'. Last, 4 clients send as fast as they can for --seconds; the
+For each runtime and network thread count, the script starts the server as a subprocess
+and, as its client, measures the round trip of sequential requests: a pose to render over
+UDP and over ZeroMQ, a 640×480 image over ZeroMQ (rgb24, jpeg). The baseline is the same work
+(render + estimate, or estimate) done in this process at the same thread count, timed in
+blocks that alternate with the requests'. Last, 4 clients send as fast as they can for --seconds; the
 answered requests per second is the throughput at saturation. Prints Markdown tables.
+--thread-check instead times PyTorch called from the main thread and from another.
 """
 
 from __future__ import annotations
@@ -138,6 +140,23 @@ def _measure(runtime: str, threads: int, model: Path, scene, poses, frames, seco
     return rows, (rate, share, 1000.0 / _stats(rows[0][1])[0])
 
 
+def _thread_check(model: Path, scene, poses, threads: int) -> list[tuple[str, float]]:
+    """PyTorch's estimate alone, p50 ms, called from the main thread and from another one:
+    why the server estimates in its main thread."""
+    torch.set_num_threads(threads)
+    estimator = PoseEstimator.load(model)
+    width, height = estimator.input_size
+    with scenes.World(scene, width=width, height=height) as world:
+        images = [world.render(p) for p in poses[:60]]
+    out = [("main thread", _stats(_timed(estimator.predict, images * 2))[0])]
+    result = []
+    worker = threading.Thread(target=lambda: result.append(_timed(estimator.predict, images * 2)))
+    worker.start()
+    worker.join()
+    out.append(("another thread", _stats(result[0])[0]))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, required=True)
@@ -145,9 +164,17 @@ def main() -> None:
     ap.add_argument("--runtimes", nargs="+", default=["onnx", "torch"], choices=RUNTIMES)
     ap.add_argument("--requests", type=int, default=200)
     ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--thread-check", action="store_true",
+                    help="only time PyTorch from the main thread and from another")  # fmt: skip
     args = ap.parse_args()
     poses = _poses(args.requests)
     scene = scenes.load(scenes.BUNDLED_SCENE)
+    if args.thread_check:
+        print("| torch threads | called from | estimate p50 [ms] |\n|--:|---|--:|")
+        for threads in args.threads:
+            for where, ms in _thread_check(args.model, scene, poses, threads):
+                print(f"| {threads} | {where} | {ms:.1f} |")
+        return
     with scenes.World(scene) as w:
         frames = [w.render(p) for p in poses[:50]]
     print(f"{datetime.date.today()}, {platform.processor() or platform.machine()}, "
