@@ -8,8 +8,8 @@ For each runtime and network thread count, the script starts the server as a sub
 and, as its client, measures the round trip of sequential requests: a pose to render over
 UDP and over ZeroMQ, a 640×480 image over ZeroMQ (rgb24, jpeg). The baseline is the same work
 (render + estimate, or estimate) done in this process at the same thread count, timed in
-blocks that alternate with the requests'. Last, 4 clients send as fast as they can for --seconds; the
-answered requests per second is the throughput at saturation. Prints Markdown tables.
+blocks that alternate with the requests'. Last, 4 clients send as fast as they can for
+--seconds; the answered requests per second is the throughput at saturation. Prints Markdown tables.
 --thread-check instead times PyTorch called from the main thread and from another.
 """
 

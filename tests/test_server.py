@@ -320,14 +320,19 @@ def test_a_flood_is_answered_newest_first_with_bounded_latency_and_memory(
     assert server.proc.poll() is None
 
 
-def test_shutdown_on_sigterm_and_ctrl_c_is_clean(model_dir: Path, tmp_path: Path) -> None:
+def test_replies_to_another_port_and_a_clean_shutdown(model_dir: Path, tmp_path: Path) -> None:
     for sig in (signal.SIGTERM, signal.SIGINT):
-        proc = start_server(["--model", str(model_dir), "--udp", "127.0.0.1:0", "--zmq",
-                             "tcp://127.0.0.1:0"], tmp_path / f"{sig}.txt")  # fmt: skip
-        assert proc.lines[-3].startswith("listening: udp 127.0.0.1:")
-        assert proc.lines[-2].startswith("listening: zmq tcp://127.0.0.1:")
-        with Client(proc.zmq, timeout=20) as client:
-            assert client.query((0.0, 0.0, 0.0)).ok
+        inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # where replies should land
+        inbox.bind(("127.0.0.1", 0))
+        inbox.settimeout(20)
+        proc = start_server(["--model", str(model_dir), "--udp", "127.0.0.1:0", "--reply-port",
+                             str(inbox.getsockname()[1])], tmp_path / f"{sig}.txt")  # fmt: skip
+        assert proc.lines[-2].startswith("listening: udp 127.0.0.1:")
+        with inbox, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            sender.bind(("127.0.0.1", 0))
+            sender.sendto(Client.udp_request(3, (0.0, 0.0, 0.0)), proc.udp)
+            reply = protocol.decode_udp_reply(inbox.recvfrom(65536)[0])
+        assert reply.ok and reply.seq == 3
         status, log = proc.stop(sig)
         assert status == 0, log
         assert "Traceback" not in log
