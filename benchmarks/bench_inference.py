@@ -8,7 +8,8 @@ weights do not change the arithmetic) and times, at batch 1 on one camera image:
 - the whole pose from RGB uint8 (normalisation and network),
 for the paper preset as this project builds it (one VGG16 pass shared by both heads) and as
 the paper ran it (two separate VGG16 models, one per target), and for the default. Sizes are
-those of the state_dict as saved in weights.pt. `--model DIR` adds trained model directories.
+those of the state_dict as saved in weights.pt. `--model DIR` adds trained model directories,
+each also run in onnxruntime (as `simtwo-bridge serve` runs it; size: model.onnx).
 Prints a Markdown table for docs/benchmarks.md.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import io
+import math
 import platform
 import statistics
 import time
@@ -28,6 +30,7 @@ import torch
 
 from estimator.backbones import feature_shape
 from estimator.dataset import DEFAULT_SIZE
+from estimator.export import ONNX_FILE
 from estimator.inference import PoseEstimator, time_inference
 from estimator.modeldir import LoadedModel, build_model, network_info
 from estimator.network import frozen
@@ -93,6 +96,12 @@ def main() -> None:
         images = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8) for _ in range(5)]
         t = time_inference(est, images, repeats=max(1, args.repeats // 5))
         rows.append((folder, f"{w}×{h}", t["network_ms"], t["pose_ms"], _size_mb(est.model)))
+        # The same graph in onnxruntime, as `serve` runs it (the network alone is not split
+        # out there: its time is the pose's less the normalisation, a fraction of a ms).
+        fast = PoseEstimator.load(folder, runtime="onnx", threads=torch.get_num_threads())
+        pose_ms = _median_ms(partial(fast.predict_batch, images[:1]), args.repeats)
+        onnx_mb = (Path(folder) / ONNX_FILE).stat().st_size / 1e6
+        rows.append((f"{folder}, onnxruntime", f"{w}×{h}", math.nan, pose_ms, onnx_mb))
     base = rows[1]  # the paper as it ran
     print(
         f"{datetime.date.today()}, {platform.machine()}, {torch.get_num_threads()} torch "
@@ -103,7 +112,8 @@ def main() -> None:
     print("|---|---|--:|--:|--:|--:|--:|")
     for name, size_px, net_ms, pose_ms, mb in rows:
         print(
-            f"| {name} | {size_px} | {net_ms:.1f} | {pose_ms:.1f} | {base[3] / pose_ms:.1f}× "
+            f"| {name} | {size_px} | {'—' if math.isnan(net_ms) else f'{net_ms:.1f}'} "
+            f"| {pose_ms:.1f} | {base[3] / pose_ms:.1f}× "
             f"| {mb:.1f} | {base[4] / mb:.1f}× |"
         )
 
