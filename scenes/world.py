@@ -93,6 +93,8 @@ class World:
         self._robot_bodies: list[list[int]] = []  # PyBullet bodies of each robot
         self._obstacle_bodies: dict[str, int] = {}
         self._com: dict[int, Pose3D] = {}
+        self._static_bodies: list[int] = []
+        self._joint_links: dict[tuple[int, str], tuple[int, int]] = {}  # → (body, link)
         self.client = pb.connect(pb.DIRECT)
         self._plugin: int | None = None
         try:
@@ -142,6 +144,20 @@ class World:
         """PyBullet body id of the obstacle called `name` (as in `Scene.obstacles`)."""
         return self._obstacle_bodies[name]
 
+    def static_bodies(self) -> tuple[int, ...]:
+        """PyBullet body ids of everything static: the floor plane and every obstacle."""
+        return tuple(self._static_bodies)
+
+    def solid_link(self, robot: int, solid: str) -> tuple[int, int]:
+        """(PyBullet body, link index, −1 for a base) holding robot `robot`'s solid `solid`."""
+        ref = self._solids[(robot, solid)]
+        return ref.body, ref.link
+
+    def joint_link(self, robot: int, joint: str) -> tuple[int, int]:
+        """(PyBullet body, link index) of robot `robot`'s joint `joint`: the link's joint is
+        that joint, its angle measured as SimTwo measures it (body1 relative to body2)."""
+        return self._joint_links[(robot, joint)]
+
     def robot_bodies(self, robot: int) -> tuple[int, ...]:
         """PyBullet body ids of robot `robot` (one multibody per group of joined solids)."""
         return tuple(self._robot_bodies[robot])
@@ -182,8 +198,12 @@ class World:
 
         The robot keeps its height; joints keep their angles. See `scenes.placement`.
         """
+        self.place_solids(robot, poses_at(self.scene.robots[robot], pose))
+
+    def place_solids(self, robot: int, targets: list[Pose3D]) -> None:
+        """Move robot `robot`'s solids to `targets` (one world pose per solid, in the robot's
+        order, as `scenes.placement` computes them) and stop them."""
         model = self.scene.robots[robot]
-        targets = poses_at(model, pose)
         for solid, target in zip(model.solids, targets, strict=True):
             ref = self._solids.get((robot, solid.name))
             if ref is None or ref.link != -1:
@@ -194,6 +214,7 @@ class World:
             pb.resetBasePositionAndOrientation(
                 ref.body, base.position, base.quaternion, physicsClientId=self.client
             )
+            pb.resetBaseVelocity(ref.body, (0, 0, 0), (0, 0, 0), physicsClientId=self.client)
 
     def solid_pose(self, robot: int, solid: str) -> Pose3D:
         """World pose of a robot solid's frame (its body origin) as PyBullet has it now."""
@@ -322,7 +343,9 @@ class World:
         # tiny visual keeps PyBullet from drawing the collision plane itself.
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         dot = pb.createVisualShape(pb.GEOM_SPHERE, radius=1e-6, physicsClientId=c)
-        pb.createMultiBody(0, plane, dot, basePosition=(0.0, 0.0, -1e-3), physicsClientId=c)
+        floor = pb.createMultiBody(0, plane, dot, basePosition=(0.0, 0.0, -1e-3),
+                                   physicsClientId=c)  # fmt: skip
+        self._static_bodies.append(floor)
         for ob in self.scene.obstacles:
             if not _solid_size(ob.shape):
                 continue  # zero-size: nothing to draw or to collide with (the loader warned)
@@ -337,6 +360,7 @@ class World:
             )
             self._apply_textures(body, -1, [part])
             self._obstacle_bodies[ob.name] = body
+            self._static_bodies.append(body)
         for t in self.scene.tracks:
             self._track(t)
         for i, robot in enumerate(self.scene.robots):
@@ -575,6 +599,8 @@ class World:
         for link, parts in enumerate(link_parts):
             self._apply_textures(body, link, parts)
         self._solids[(index, root.name)] = _SolidRef(body, -1, Pose3D())
+        for link, (_, joint) in enumerate(tree):
+            self._joint_links[(index, joint.name)] = (body, link)
         for (ri, name), ref in list(self._solids.items()):
             if ri == index and ref.body == -1:
                 self._solids[(ri, name)] = _SolidRef(body, ref.link, ref.offset)
