@@ -3,8 +3,8 @@
 A route written as a SimTwo ``control.pas`` ports line by line: ``GetRobotPos2D(0)`` becomes
 ``api.GetRobotPos2D(0)``, ``SetAxisVoltageRef(0, 1, u)`` becomes
 ``api.SetAxisVoltageRef(0, 1, u)``. Units are SimTwo's: metres, radians, volts, seconds,
-encoder counts. Only what a route script uses is here; anything else is an AttributeError. The methods keep
-SimTwo's CamelCase names and argument names on purpose.
+encoder counts. Only what a route script uses is here; anything else is an AttributeError.
+The methods keep SimTwo's CamelCase names and argument names on purpose.
 """
 
 from __future__ import annotations
