@@ -1,0 +1,118 @@
+"""A pose filter: an extended Kalman filter fusing wheel odometry with the CNN's poses.
+
+State (x m, y m, θ rad) in SimTwo's world frame. Prediction integrates each control
+period's encoder counts as a differential drive (the arc's mid-point heading); its noise
+grows with the distance each wheel rolled. An update takes one estimate (x, y, θ) with the
+heading residual on the circle, unless the estimate is ambiguous (no marker seen) or its
+Mahalanobis distance from the prediction is past the gate, an outlier: then odometry alone
+carries the pose. The paper names this fusion as the missing piece of its localization.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from scenes import Pose2D
+from scenes.transforms import wrap_angle
+
+GATE_99 = 11.345  # χ² with 3 degrees of freedom, 99 %: a good estimate passes 99 times in 100
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """A differential drive's odometry: wheel radius and track (distance between the wheels'
+    contact points), m; encoder counts per wheel revolution."""
+
+    wheel_radius: float
+    track: float
+    ppr: int
+
+    def distances(self, counts_left: int, counts_right: int) -> tuple[float, float]:
+        """Metres each wheel rolled for these encoder counts."""
+        k = 2 * math.pi * self.wheel_radius / self.ppr
+        return counts_left * k, counts_right * k
+
+
+@dataclass(frozen=True)
+class FilterNoise:
+    """Noise of the filter's models. slip: odometry's variance per metre rolled, m²/m per
+    wheel; estimate_xy (m) and estimate_theta (rad): standard deviations of one CNN estimate;
+    gate: Mahalanobis² beyond which an estimate is an outlier."""
+
+    slip: float = 1e-4
+    estimate_xy: float = 0.01
+    estimate_theta: float = math.radians(2.0)
+    gate: float = GATE_99
+
+
+class PoseFilter:
+    """EKF over (x, y, θ): `predict(counts)` each control period, `update(estimate)` when a
+    CNN estimate comes; `pose` is the filtered pose."""
+
+    def __init__(self, start: Pose2D, odometry: Odometry, noise: FilterNoise | None = None,
+                 start_sigma: tuple[float, float] = (0.01, math.radians(2))) -> None:  # fmt: skip
+        self.odometry = odometry
+        self.noise = noise or FilterNoise()
+        self._kf = ExtendedKalmanFilter(dim_x=3, dim_z=3)
+        self._kf.x = np.array([start.x, start.y, start.theta], dtype=float)
+        self._kf.P = np.diag([start_sigma[0] ** 2] * 2 + [start_sigma[1] ** 2])
+        self._kf.R = np.diag([self.noise.estimate_xy**2] * 2 + [self.noise.estimate_theta**2])
+        self.accepted = 0
+        self.rejected = 0
+
+    @property
+    def pose(self) -> Pose2D:
+        x, y, theta = self._kf.x
+        return Pose2D(float(x), float(y), wrap_angle(float(theta)))
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """3×3 covariance of (x, y, θ): m², m·rad, rad²."""
+        return self._kf.P.copy()
+
+    def predict(self, counts_left: int, counts_right: int) -> Pose2D:
+        """Move the pose by one control period's encoder counts; returns the prediction."""
+        dl, dr = self.odometry.distances(counts_left, counts_right)
+        ds, dth = (dl + dr) / 2.0, (dr - dl) / self.odometry.track
+        x, y, theta = self._kf.x
+        mid = theta + dth / 2.0
+        c, s = math.cos(mid), math.sin(mid)
+        # Jacobians of the motion with respect to the state (F) and to the wheel distances (W)
+        F = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
+        b = self.odometry.track
+        W = np.array([
+            [c / 2 + ds * s / (2 * b), c / 2 - ds * s / (2 * b)],
+            [s / 2 - ds * c / (2 * b), s / 2 + ds * c / (2 * b)],
+            [-1.0 / b, 1.0 / b],
+        ])  # fmt: skip
+        M = np.diag([self.noise.slip * abs(dl) + 1e-12, self.noise.slip * abs(dr) + 1e-12])
+        self._kf.x = np.array([x + ds * c, y + ds * s, wrap_angle(theta + dth)])
+        self._kf.P = F @ self._kf.P @ F.T + W @ M @ W.T
+        return self.pose
+
+    def update(self, estimate: Pose2D, ambiguous: bool = False) -> bool:
+        """Fuse one CNN estimate; returns False (and leaves the pose) when it is ambiguous or
+        an outlier."""
+        if ambiguous:
+            return False
+        z = np.array([estimate.x, estimate.y, estimate.theta], dtype=float)
+        innovation = _residual(z, self._kf.x)
+        S = self._kf.P + self._kf.R
+        if float(innovation @ np.linalg.solve(S, innovation)) > self.noise.gate:
+            self.rejected += 1
+            return False
+        self._kf.update(z, lambda _: np.eye(3), lambda x: x, residual=_residual)
+        self._kf.x[2] = wrap_angle(float(self._kf.x[2]))
+        self.accepted += 1
+        return True
+
+
+def _residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a − b with the heading difference taken on the circle."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d[2] = wrap_angle(float(d[2]))
+    return d
