@@ -1,0 +1,259 @@
+"""The Python sim: the motor model, odometry, the pose filter, routes, frames in SimTwo's
+format, and a route driven with the estimator over the bridge."""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zmq
+
+import scenes
+from bridge.camera_stream import CameraStream
+from bridge.drive import Estimate, Sample, Trajectory, bridge_source, drive_route, errors
+from bridge.ekf import PoseFilter
+from bridge.launch import start_server
+from bridge.motor import AxisState, motor_torque, volts_for_speed
+from bridge.route import Route, RouteError, Waypoint, load_route
+from bridge.sim import CameraPublisher, Sim, odometry_of
+from scenes import Pose2D
+from scenes.model import Drive, Motor
+
+AGV = Drive(motor=Motor(ri=6.1, li=3.4e-3, ki=0.2585, vmax=8.2, imax=3.0), gear_ratio=1.0,
+            encoder_ppr=360, friction_bv=0.0012, friction_fc=0.0169)  # fmt: skip
+
+
+def _hand_steady_speed(d: Drive, volts: float) -> float:
+    # Torque balance at steady state: Ki·g·(V − ω·Ki/g)/Ri = bv·ω + fc
+    m = d.motor
+    return (m.ki * d.gear_ratio * volts / m.ri - d.friction_fc) / (
+        d.friction_bv + m.ki * m.ki / m.ri
+    )
+
+
+def test_the_motor_model_reaches_the_hand_computed_steady_speed() -> None:
+    state, omega, inertia, dt = AxisState(volts_ref=4.0), 0.0, 2e-4, 1e-3
+    for _ in range(5000):  # a rotor of 2e-4 kg·m² with Coulomb friction, 5 s
+        torque = motor_torque(AGV, state, omega, 0.0, dt) - math.copysign(AGV.friction_fc, omega)
+        omega += torque / inertia * dt
+    assert omega == pytest.approx(_hand_steady_speed(AGV, 4.0), rel=1e-3)
+    assert volts_for_speed(AGV, omega) == pytest.approx(4.0, rel=1e-3)
+    state.volts_ref = 100.0  # clamped to Vmax
+    motor_torque(AGV, state, omega, 0.0, dt)
+    assert state.voltage == 8.2
+    assert abs(state.current) <= 3.0
+
+
+def test_the_current_is_slew_limited_and_clamped() -> None:
+    state = AxisState(volts_ref=8.2)
+    motor_torque(Drive(motor=Motor(ri=0.1, li=0.0, ki=0.1, vmax=8.2, imax=3.0)), state, 0, 0, 1e-3)
+    assert state.current == pytest.approx(0.5)  # one step: at most 0.5 A
+    for _ in range(20):
+        motor_torque(Drive(motor=Motor(ri=0.1, li=0.0, ki=0.1, vmax=8.2, imax=3.0)), state, 0, 0,
+                     1e-3)  # fmt: skip
+    assert state.current == pytest.approx(3.0)
+
+
+@pytest.fixture(scope="module")
+def sim_scene(bundled: scenes.Scene) -> scenes.Scene:
+    return bundled
+
+
+def _drive(sim: Sim, left: float, right: float, periods: int) -> PoseFilter:
+    """Constant voltages for `periods` script periods; returns the encoders' dead reckoning
+    up to the end of the last one."""
+    dead = PoseFilter(sim.pose(), sim.odometry())
+
+    def counts(api) -> tuple[int, int]:
+        return api.GetAxisOdo(sim.robot, 0), api.GetAxisOdo(sim.robot, 1)
+
+    def control(api) -> None:
+        dead.predict(*counts(api))
+        api.SetAxisVoltageRef(sim.robot, 0, left)
+        api.SetAxisVoltageRef(sim.robot, 1, right)
+
+    for _ in range(periods):
+        sim.step(control)
+    sim.physics.update_odometry()  # the counts of the last period, without stepping on
+    dead.predict(*counts(sim.api))
+    return dead
+
+
+def test_straight_line_and_turn_land_where_the_kinematics_say(sim_scene) -> None:
+    with Sim(sim_scene, image_size=(64, 48)) as sim:
+        start = sim.pose()
+        dead = _drive(sim, 4.0, 4.0, 50)  # 2 s forward
+        end = sim.pose()
+        # Forward along the start heading, at the wheels' steady rim speed (less the spin-up)
+        travelled = math.hypot(end.x - start.x, end.y - start.y)
+        rim = _hand_steady_speed(sim.physics.axis(sim.robot, 0)[0].drive, 4.0) * 0.0325
+        assert 0.9 * rim * 2.0 < travelled < rim * 2.04
+        along = math.atan2(end.y - start.y, end.x - start.x)
+        assert abs(math.remainder(along - start.theta, math.tau)) < math.radians(1)
+        assert abs(math.remainder(end.theta - start.theta, math.tau)) < math.radians(1)
+        # Encoder odometry agrees with where the robot is
+        assert math.hypot(dead.pose.x - end.x, dead.pose.y - end.y) < 0.005
+        # Turning on the spot: opposite voltages turn left, the position stays
+        for _ in range(25):  # 0 V brakes the motors: come to a stop first
+            sim.step()
+        before = sim.pose()
+        dead = _drive(sim, -3.0, 3.0, 10)
+        after = sim.pose()
+        turned = math.remainder(after.theta - before.theta, math.tau)
+        assert turned > math.radians(30)
+        assert math.hypot(after.x - before.x, after.y - before.y) < 0.01
+        assert abs(math.remainder(dead.pose.theta - after.theta, math.tau)) < math.radians(3)
+
+
+def test_odometry_geometry_is_read_from_the_robot_file(bundled: scenes.Scene) -> None:
+    odo = odometry_of(bundled.robots[bundled.camera.robot])
+    assert (odo.wheel_radius, odo.track, odo.ppr) == (0.0325, pytest.approx(0.135), 360)
+
+
+def test_references_are_reset_before_each_script_call(sim_scene) -> None:
+    with Sim(sim_scene, image_size=(64, 48)) as sim:
+        sim.step(lambda api: api.SetAxisVoltageRef(sim.robot, 0, 5.0))
+        sim.step(lambda api: None)  # nothing set this time: SimTwo's reset applies
+        assert sim.physics.axis(sim.robot, 0)[1].volts_ref == 0.0
+
+
+def test_frames_published_by_the_sim_reach_the_bridge_unchanged(sim_scene) -> None:
+    context = zmq.Context()
+    publisher = CameraPublisher("tcp://127.0.0.1:*", context)
+    stream = CameraStream(context, publisher.endpoint)
+    try:
+        with Sim(sim_scene) as sim:
+            rgb = sim.camera()
+            assert rgb.shape == (480, 640, 3)
+            deadline = time.monotonic() + 20
+            while stream.newest() is None:
+                publisher.publish(rgb)
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+        assert np.array_equal(stream.newest().rgb(), rgb)
+        with pytest.raises(ValueError, match="640×480"):
+            publisher.publish(rgb[:240, :320])
+    finally:
+        stream.close()
+        publisher.close()
+        context.term()
+
+
+def _recorded_run(sim_scene) -> Trajectory:
+    """A route driven on the true pose (as if the estimator were perfect), recorded."""
+    route = Route("square", (Waypoint(-0.55, -0.40), Waypoint(-0.55, -0.20),
+                             Waypoint(-0.75, -0.20), Waypoint(-0.75, -0.40)))  # fmt: skip
+    with Sim(sim_scene, image_size=(64, 48)) as sim:
+
+        def perfect(s: Sim) -> Estimate:
+            return Estimate(s.pose(), True, 3)
+
+        return drive_route(sim, route, perfect, seconds=30)
+
+
+def test_the_follower_reaches_every_waypoint(sim_scene) -> None:
+    run = _recorded_run(sim_scene)
+    assert run.complete
+    for wp, t in zip(run.route.waypoints, run.reached, strict=True):
+        sample = min(run.samples, key=lambda s: abs(s.t - t))
+        assert math.hypot(sample.true.x - wp.x, sample.true.y - wp.y) < wp.tolerance + 0.01
+
+
+def test_the_filter_beats_odometry_and_raw_estimates_on_a_recorded_run(sim_scene) -> None:
+    run = _recorded_run(sim_scene)
+    rng = random.Random(0)
+    # Replay the recorded counts through a filter whose odometry is 3 % off (worn wheels)
+    # and whose estimates are noisy (1 cm, 2°) with 5 % gross errors and 10 % ambiguous.
+    with Sim(sim_scene, image_size=(64, 48)) as sim:
+        odo = sim.odometry()
+    biased = type(odo)(odo.wheel_radius * 1.03, odo.track, odo.ppr)
+    filt = PoseFilter(run.samples[0].true, biased)
+    dead = PoseFilter(run.samples[0].true, biased)
+    raw, replay = [], []
+    prev = run.samples[0].true
+    for s in run.samples[1:]:
+        # counts that move a true-radius wheel from prev to s.true
+        dl, dr = _wheel_distances(prev, s.true, odo.track)
+        k = odo.ppr / (2 * math.pi * odo.wheel_radius)
+        counts = (round(dl * k), round(dr * k))
+        filt.predict(*counts)
+        dead.predict(*counts)
+        noisy = Pose2D(s.true.x + rng.gauss(0, 0.01), s.true.y + rng.gauss(0, 0.01),
+                       s.true.theta + rng.gauss(0, math.radians(2)))  # fmt: skip
+        if rng.random() < 0.05:
+            noisy = Pose2D(noisy.x + rng.choice((-0.3, 0.3)), noisy.y, noisy.theta)
+        ambiguous = rng.random() < 0.1
+        filt.update(noisy, ambiguous)
+        if not ambiguous:
+            raw.append(math.hypot(noisy.x - s.true.x, noisy.y - s.true.y))
+        replay.append(Sample(s.t, s.true, None, filt.pose, dead.pose, 0))
+        prev = s.true
+    err = errors(Trajectory(run.route, replay))
+    assert filt.rejected > 0  # the gross errors were gated
+    assert err["filter"]["pos_mean"] < 0.7 * err["odometry"]["pos_mean"]
+    assert err["filter"]["pos_mean"] < 0.6 * float(np.mean(raw))
+
+
+def _wheel_distances(a: Pose2D, b: Pose2D, track: float) -> tuple[float, float]:
+    ds = math.hypot(b.x - a.x, b.y - a.y)
+    heading = math.atan2(b.y - a.y, b.x - a.x) if ds > 1e-9 else a.theta
+    ds *= 1.0 if abs(math.remainder(heading - a.theta, math.tau)) < math.pi / 2 else -1.0
+    dth = math.remainder(b.theta - a.theta, math.tau)
+    return ds - dth * track / 2, ds + dth * track / 2
+
+
+def test_route_files(tmp_path: Path) -> None:
+    good = tmp_path / "r.toml"
+    good.write_text('name = "two"\n[[waypoint]]\nx = 0.1\ny = -0.2\n\n[[waypoint]]\nx = 0.3\n'
+                    'y = 0\ntheta_deg = 90\nstop_s = 1.5\ntolerance = 0.02\n')  # fmt: skip
+    route = load_route(good)
+    assert route.name == "two"
+    assert route.waypoints == (Waypoint(0.1, -0.2), Waypoint(0.3, 0.0, math.pi / 2, 1.5, 0.02))
+    for text, message in [
+        ("[[waypoint]]\nx = 1\n", "waypoint 1: y is missing"),
+        ("[[waypoint]]\nx = 1\ny = 'a'\n", "waypoint 1: y = 'a' is not a finite number"),
+        ("[[waypoint]]\nx = 1\ny = 2\nspeed = 3\n", "waypoint 1: unknown key 'speed'"),
+        ("name = 'x'\n", "no [[waypoint]] tables"),
+        ("[[waypoint]\n", "not TOML"),
+        ("[[waypoint]]\nx = 1\ny = 2\ntolerance = 0\n", "tolerance must be > 0"),
+    ]:
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(RouteError, match=message.replace("[", r"\[")) as info:
+            load_route(bad)
+        assert str(bad) in str(info.value)
+
+
+def test_a_route_driven_with_the_estimator_over_the_bridge(
+    model_dir: Path, sim_scene, tiny: Path, tmp_path: Path
+) -> None:
+    from bridge.client import Client
+    from estimator.dataset import open_dataset
+
+    # The tiny model knows the 4 cm square at the field centre only: drive inside it.
+    rows = open_dataset(tiny).training_rows()
+    start = Pose2D(-0.02, -0.02, math.pi / 4)
+    assert any(abs(r.x - start.x) < 1e-9 and abs(r.y - start.y) < 1e-9 for r in rows)
+    route = Route("inside the square", (Waypoint(0.0, 0.0, tolerance=0.01),
+                                        Waypoint(0.015, 0.015, tolerance=0.01)))  # fmt: skip
+    server = start_server(["--model", str(model_dir), "--udp", "127.0.0.1:0"],
+                          tmp_path / "server.txt")  # fmt: skip
+    try:
+        with (
+            Sim(sim_scene, image_size=(64, 48)) as sim,
+            Client(f"udp://{server.udp[0]}:{server.udp[1]}", timeout=20) as client,
+        ):
+            sim.world.set_robot_pose(sim.robot, start)
+            run = drive_route(sim, route, bridge_source(client), seconds=20)
+    finally:
+        status, log = server.stop()
+    assert status == 0, log
+    assert run.complete, errors(run)
+    assert sum(1 for s in run.samples if s.estimate is not None) == len(run.samples)
+    for wp, t in zip(route.waypoints, run.reached, strict=True):
+        sample = min(run.samples, key=lambda s: abs(s.t - t))
+        assert math.hypot(sample.true.x - wp.x, sample.true.y - wp.y) < wp.tolerance + 0.02
