@@ -8,6 +8,7 @@ import os
 import sys
 
 from bridge.serve import add_commands as add_serve_commands
+from bridge.sim_cli import add_commands as add_sim_commands
 from estimator.cli import add_commands as add_estimator_commands
 from estimator.dataset import DatasetError
 from scenes import SceneError
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_commands(sub)
     add_estimator_commands(sub)
     add_serve_commands(sub)
+    add_sim_commands(sub)
     return parser
 
 

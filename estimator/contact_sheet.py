@@ -196,6 +196,17 @@ def _draw_samples(sub: SubFigure, folder: Path, rows: list[Row], cols: int, grid
                 spine.set_linewidth(2)
 
 
+def draw_top_view(ax: Axes, scene: scenes.Scene) -> None:
+    """The scene from above on `ax`: the field outline, obstacles and other robots in grey,
+    floor markers as hollow squares, wall markers as triangles; world metres."""
+    robot = scene.camera.robot if scene.camera else 0
+    others = frozenset(r.name for i, r in enumerate(scene.robots) if i != robot)
+    _draw_floor(ax, _SceneMap(free_space(scene, robot), others, scene.markers, ""))
+    ax.set_aspect("equal")
+    ax.set_xlabel("world x (m)")
+    ax.set_ylabel("world y (m)")
+
+
 def _scene_map(info: dict[str, Any]) -> _SceneMap:
     """The scene of the dataset, for the map; without it (moved or deleted) only the spots
     can be drawn, which is still worth a sheet, so failures become a note, not an error."""
