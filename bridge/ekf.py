@@ -49,6 +49,21 @@ class FilterNoise:
     gate: float = GATE_99
 
 
+def noise_for_model(metrics: dict, base: FilterNoise | None = None) -> FilterNoise:
+    """Estimate noise matched to a model's test errors (model.json ``metrics``): from the
+    median position error (for a 2-D Gaussian, 1.18 σ) and the median heading error
+    (0.674 σ); the defaults where the metrics do not say."""
+    base = base or FilterNoise()
+    mean = metrics.get("mean", {})
+    xy, theta = mean.get("p50_pos_m"), mean.get("p50_theta_deg")
+    return FilterNoise(
+        slip=base.slip,
+        estimate_xy=xy / 1.177 if xy else base.estimate_xy,
+        estimate_theta=math.radians(theta / 0.674) if theta else base.estimate_theta,
+        gate=base.gate,
+    )
+
+
 class PoseFilter:
     """EKF over (x, y, θ): `predict(counts)` each control period, `update(estimate)` when a
     CNN estimate comes; `pose` is the filtered pose."""

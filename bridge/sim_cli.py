@@ -25,7 +25,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("scene", nargs="?", type=Path, default=None,
                    help="scene folder or scene.xml (default: the bundled scene)")  # fmt: skip
-    s.add_argument("--model", type=Path, help="model directory, for --estimator local")
+    s.add_argument("--model", type=Path,
+                   help="model directory: runs it with --estimator local; its test errors set "
+                   "the filter's estimate noise either way")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",
@@ -55,6 +57,12 @@ def _sim(args: argparse.Namespace) -> int:
     scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
     route = load_route(args.route or scene.folder / ROUTES / "tour.toml")
     client = None
+    noise = None
+    if args.model is not None:
+        from bridge.ekf import noise_for_model
+        from estimator.modeldir import read_info
+
+        noise = noise_for_model(read_info(args.model).get("metrics", {}))
     if args.estimator == "local":
         if args.model is None:
             raise ValueError("--estimator local needs --model MODEL_DIR")
@@ -85,7 +93,7 @@ def _sim(args: argparse.Namespace) -> int:
                 if publisher is not None:
                     publisher.publish(sim.camera())
 
-            run = drive_route(sim, route, source, seconds=args.seconds,
+            run = drive_route(sim, route, source, seconds=args.seconds, noise=noise,
                               estimate_every=args.estimate_every, progress=progress)  # fmt: skip
     finally:
         bar.close()
