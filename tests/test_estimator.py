@@ -335,6 +335,21 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
     np.testing.assert_allclose(loaded.predict_batch([image])[0], rep.test_pred[0], atol=2e-3)
 
 
+def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
+    from estimator.backbones import packaged_lite0_path
+
+    info = json.loads((model_dir / "model.json").read_text())
+    base = info["weights"]["base"]
+    assert base["sha256"] == file_sha256(packaged_lite0_path())
+    # The frozen backbone's tensors come from the package: only the heads are stored.
+    state = torch.load(model_dir / "weights.pt", weights_only=True)
+    assert state and all(k.startswith("heads.") for k in state)
+    assert info["weights"]["stored"] == len(state) < info["weights"]["total"]
+    assert (model_dir / "weights.pt").stat().st_size < 0.1 * packaged_lite0_path().stat().st_size
+    full = load_model(model_dir).model.state_dict()
+    assert len(full) == info["weights"]["total"]
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
@@ -344,6 +359,7 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
         ("kind", "not a simtwo-bridge pose model"),
         ("shape", "does not fit"),
         ("missing", "missing"),
+        ("base", "the installed one differs"),
     ],
 )
 def test_corrupt_or_foreign_model_files_are_refused(
@@ -364,6 +380,9 @@ def test_corrupt_or_foreign_model_files_are_refused(
         (bad / "model.json").write_text(json.dumps({**info, "kind": "something else"}))
     elif damage == "shape":
         info["network"]["head"]["hidden"] = 7
+        (bad / "model.json").write_text(json.dumps(info))
+    elif damage == "base":  # trained on other packaged ImageNet weights than those installed
+        info["weights"]["base"]["sha256"] = "0" * 64
         (bad / "model.json").write_text(json.dumps(info))
     else:
         (bad / "weights.pt").unlink()
