@@ -17,8 +17,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/simtwo-bridge scene info
 	$(BIN)/simtwo-bridge render --out $(OUT)/start.png
+	$(BIN)/simtwo-bridge demo --out $(OUT)/demo
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -7,6 +7,7 @@ import logging
 import os
 import sys
 
+from bridge.demo import add_commands as add_demo_commands
 from bridge.serve import add_commands as add_serve_commands
 from bridge.sim_cli import add_commands as add_sim_commands
 from estimator.cli import add_commands as add_estimator_commands
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimator_commands(sub)
     add_serve_commands(sub)
     add_sim_commands(sub)
+    add_demo_commands(sub)
     return parser
 
 

@@ -113,7 +113,8 @@ def drive_route(
             filt.update(latest[0].pose, ambiguous=not latest[0].valid)
         follower.control(api, filt.pose, sim.time)
 
-    while sim.time < seconds and not follower.done:
+    end = sim.calls + round(seconds / sim.period)  # counted, not summed: float times drift
+    while sim.calls < end and not follower.done:
         estimate = source(sim) if sim.calls % estimate_every == 0 else None
         latest[0] = estimate
         t, true = sim.time, sim.pose()
@@ -137,7 +138,7 @@ def write_csv(trajectory: Trajectory, path: Path) -> Path:
                     "odo_y", "odo_theta", "waypoint"])  # fmt: skip
         for s in trajectory.samples:
             e = s.estimate
-            est = [e.pose.x, e.pose.y, e.pose.theta, int(e.valid), e.markers] if e else [""] * 5
+            est = [*_xyz(e.pose), int(e.valid), e.markers] if e else [""] * 5
             w.writerow([f"{s.t:.3f}", *_xyz(s.true), *est, *_xyz(s.filtered), *_xyz(s.odometry),
                         s.waypoint])  # fmt: skip
     return path

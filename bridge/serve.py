@@ -22,8 +22,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "its camera; without, it uses SimTwo's camera stream), and over ZeroMQ with an image "
         "or a pose. See docs/protocol.md.",
     )
-    s.add_argument("--model", type=Path, required=True,
-                   help="model directory (simtwo-bridge train)")  # fmt: skip
+    s.add_argument("--model", type=Path, default=None,
+                   help="model directory (simtwo-bridge train; default: the model shipped "
+                   "with the bundled scene)")  # fmt: skip
     s.add_argument("--scene", type=Path, default=None,
                    help="scene folder or scene.xml to render poses in (default: the bundled "
                    "scene)")  # fmt: skip
@@ -93,7 +94,10 @@ def _serve(args: argparse.Namespace) -> int:
     logging.getLogger("bridge").setLevel(logging.INFO)
     if args.threads is not None:
         torch.set_num_threads(max(1, args.threads))
+    from estimator.inference import BUNDLED_MODEL
+
     endpoints = endpoints_from_args(args)
+    args.model = args.model or BUNDLED_MODEL
     service = PoseService.open(args.model, args.scene, renderer=args.renderer,
                                runtime=args.runtime, threads=args.threads)  # fmt: skip
     try:

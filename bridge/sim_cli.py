@@ -25,9 +25,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("scene", nargs="?", type=Path, default=None,
                    help="scene folder or scene.xml (default: the bundled scene)")  # fmt: skip
-    s.add_argument("--model", type=Path,
-                   help="model directory: runs it with --estimator local; its test errors set "
-                   "the filter's estimate noise either way")  # fmt: skip
+    s.add_argument("--model", type=Path, default=None,
+                   help="model directory (default: the one shipped with the bundled scene, for "
+                   "the bundled scene): run with --estimator local; its test errors set the "
+                   "filter's estimate noise either way")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",
@@ -53,8 +54,11 @@ def _sim(args: argparse.Namespace) -> int:
     from bridge.drive import bridge_source, drive_route, local_source
     from bridge.route import load_route
     from bridge.sim import CameraPublisher, Sim
+    from estimator.inference import BUNDLED_MODEL
 
     scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
+    if args.model is None and scene.folder == scenes.BUNDLED_SCENE:
+        args.model = BUNDLED_MODEL
     route = load_route(args.route or scene.folder / ROUTES / "tour.toml")
     client = None
     noise = None
@@ -65,7 +69,7 @@ def _sim(args: argparse.Namespace) -> int:
         noise = noise_for_model(read_info(args.model).get("metrics", {}))
     if args.estimator == "local":
         if args.model is None:
-            raise ValueError("--estimator local needs --model MODEL_DIR")
+            raise ValueError(f"--estimator local needs --model MODEL_DIR for {scene.folder}")
         from estimator.inference import PoseEstimator
 
         estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
@@ -111,6 +115,7 @@ def write_outputs(run, scene, out: Path) -> dict:
     """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary."""
     from bridge.drive import errors, write_csv
 
+    out.mkdir(parents=True, exist_ok=True)
     write_csv(run, out / "trajectory.csv")
     summary = {
         "route": run.route.name,

@@ -13,9 +13,12 @@ import torch
 
 from estimator.modeldir import LoadedModel, load_model
 from estimator.options import RUNTIMES
+from scenes.loader import BUNDLED_SCENE
 from scenes.markers import aruco_detector, decoded_ids
 
 log = logging.getLogger(__name__)
+# The pose model shipped for the bundled scene (how it was made: docs/estimator.md).
+BUNDLED_MODEL = BUNDLED_SCENE / "model"
 
 
 @dataclass(frozen=True)

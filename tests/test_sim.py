@@ -257,3 +257,15 @@ def test_a_route_driven_with_the_estimator_over_the_bridge(
     for wp, t in zip(route.waypoints, run.reached, strict=True):
         sample = min(run.samples, key=lambda s: abs(s.t - t))
         assert math.hypot(sample.true.x - wp.x, sample.true.y - wp.y) < wp.tolerance + 0.02
+
+
+def test_the_demo_runs_on_the_bundled_scene(tmp_path: Path, capsys) -> None:
+    from bridge.cli import main
+
+    status = main(["demo", "--out", str(tmp_path), "--poses", "12", "--seconds", "4", "--quiet"])
+    out = capsys.readouterr().out
+    assert status in (0, 1)  # 1: the tour takes longer than 4 s of simulated time
+    assert "MAE" in out and "odometry alone" in out and "filter" in out
+    for f in ("eval/report.md", "sim/trajectory.csv", "sim/paths.png", "sim/summary.md"):
+        assert (tmp_path / f).stat().st_size > 0
+    assert len((tmp_path / "sim/trajectory.csv").read_text().splitlines()) == 1 + 100
