@@ -144,16 +144,17 @@ def summary_text(run, summary: dict) -> str:
     names = {"odometry": "odometry alone", "estimates": "raw estimates (valid)",
              "filter": "filter"}  # fmt: skip
     for key, label in names.items():
-        e = summary["errors"][key]
-        if not e:
-            lines.append(f"| {label} | — | — |")
-            continue
-        lines.append(
-            f"| {label} | {e['pos_mean'] * 1e3:.1f} / {e['pos_p95'] * 1e3:.1f} / "
-            f"{e['pos_max'] * 1e3:.1f} | {math.degrees(e['theta_mean']):.2f} / "
-            f"{math.degrees(e['theta_p95']):.2f} / {math.degrees(e['theta_max']):.2f} |"
-        )
+        lines.append(f"| {label} | {error_cells(summary['errors'][key])} |")
     return "\n".join(lines)
+
+
+def error_cells(e: dict[str, float]) -> str:
+    """Two Markdown cells: position error mean / p95 / max in mm, heading error in degrees."""
+    if not e:
+        return "— | —"
+    return (f"{e['pos_mean'] * 1e3:.1f} / {e['pos_p95'] * 1e3:.1f} / {e['pos_max'] * 1e3:.1f} | "
+            f"{math.degrees(e['theta_mean']):.2f} / {math.degrees(e['theta_p95']):.2f} / "
+            f"{math.degrees(e['theta_max']):.2f}")  # fmt: skip
 
 
 def plot_paths(run, scene, path: Path) -> Path:

@@ -1,0 +1,83 @@
+"""The Python sim: real-time factor with and without the camera, and localization errors
+along the bundled scene's routes.
+
+Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S]
+
+Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
+voltages (physics and control loop only), then rendering the camera every control period at
+224×168 and at SimTwo's 640×480, then estimating the pose from each frame (render +
+onnxruntime). Routes: each file in the scene's routes/ driven with the model (default: the
+shipped one) through the pose filter; position and heading errors of odometry alone, the raw
+valid estimates and the filter against the true pose. Prints Markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import platform
+import time
+from pathlib import Path
+
+import scenes
+from bridge.drive import drive_route, errors, local_source
+from bridge.ekf import noise_for_model
+from bridge.route import load_route
+from bridge.sim import Sim
+from bridge.sim_cli import ROUTES, error_cells
+from estimator.inference import BUNDLED_MODEL, PoseEstimator
+
+
+def _rtf(scene, size, seconds: float, per_period=None) -> float:
+    with Sim(scene, image_size=size) as sim:
+
+        def control(api) -> None:
+            api.SetAxisVoltageRef(sim.robot, 0, 2.0)
+            api.SetAxisVoltageRef(sim.robot, 1, 2.2)
+
+        t0 = time.perf_counter()
+        for _ in range(round(seconds / sim.period)):
+            sim.step(control)
+            if per_period is not None:
+                per_period(sim)
+        return sim.time / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", type=Path, default=BUNDLED_MODEL)
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated s per RTF row")
+    args = ap.parse_args()
+    scene = scenes.load(scenes.BUNDLED_SCENE)
+    estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
+    size = estimator.input_size
+    print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}\n")
+    print("| loop | real-time factor |\n|---|--:|")
+    rows = [
+        ("physics + control (1 ms steps, 40 ms periods)", _rtf(scene, size, args.seconds)),
+        (f"+ camera {size[0]}×{size[1]} every period",
+         _rtf(scene, size, args.seconds, lambda s: s.camera())),
+        ("+ camera 640×480 every period", _rtf(scene, (640, 480), args.seconds,
+                                              lambda s: s.camera())),
+        (f"+ camera {size[0]}×{size[1]} and the estimate every period",
+         _rtf(scene, size, args.seconds, lambda s: estimator.predict(s.camera()))),
+    ]  # fmt: skip
+    for name, rtf in rows:
+        print(f"| {name} | {rtf:.2f} |")
+    print("\n| route | reached | pose from | position error mean / p95 / max [mm] | "
+          "heading error mean / p95 / max [°] |\n|---|--:|---|--:|--:|")  # fmt: skip
+    noise = noise_for_model(estimator.info.get("metrics", {}))
+    for path in sorted((scene.folder / ROUTES).glob("*.toml")):
+        route = load_route(path)
+        with Sim(scene, image_size=size) as sim:
+            run = drive_route(sim, route, local_source(estimator), seconds=300, noise=noise)
+        for key, label in (("odometry", "odometry alone"), ("estimates", "raw estimates"),
+                           ("filter", "filter")):  # fmt: skip
+            print(
+                f"| {path.name} | {len(run.reached)}/{len(route.waypoints)} | {label} | "
+                f"{error_cells(errors(run)[key])} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
