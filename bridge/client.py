@@ -65,10 +65,13 @@ class Client:
         image: np.ndarray | None = None,
         format: str = "rgb24",
         quality: int = 90,
+        odometry: tuple[int, int] | None = None,
     ) -> Reply:
         """The bridge's estimate: rendered at `pose` in its mirror of the scene, from `image`
         (RGB uint8, sent in `format`, ZeroMQ only), or, with neither, from the newest frame of
-        SimTwo's camera stream. A reply with `error` set means the bridge could not answer;
+        SimTwo's camera stream. `odometry`: the (left, right) encoder counts of the last
+        control period; the bridge then keeps a pose filter for this client and the reply's
+        `filtered` holds its pose. A reply with `error` set means the bridge could not answer;
         TimeoutError means no reply came."""
         if pose is not None and image is not None:
             raise ValueError("give a pose or an image, not both")
@@ -77,9 +80,11 @@ class Client:
         if self._udp is not None:
             if image is not None:
                 raise ValueError("images go over ZeroMQ (tcp://); UDP requests carry a pose")
-            self._udp.sendto(self.udp_request(seq, pose), self._server)
+            self._udp.sendto(self.udp_request(seq, pose, odometry), self._server)
             return self._wait(seq, self._recv_udp)
         header: dict = {"seq": seq}
+        if odometry is not None:
+            header.update(odo_left=int(odometry[0]), odo_right=int(odometry[1]))
         parts: list[bytes] = []
         if pose is not None:
             x, y, theta = (float(v) for v in _pose_tuple(pose))
@@ -94,12 +99,18 @@ class Client:
         return self._wait(seq, self._recv_zmq)
 
     @staticmethod
-    def udp_request(seq: int, pose: Pose2D | tuple[float, float, float] | None = None) -> bytes:
+    def udp_request(
+        seq: int,
+        pose: Pose2D | tuple[float, float, float] | None = None,
+        odometry: tuple[int, int] | None = None,
+    ) -> bytes:
         """The datagram a SimTwo script sends for this query (CR LF, ``%.6g`` numbers)."""
         fields: dict = {"seq": seq}
         if pose is not None:
             x, y, theta = (float(v) for v in _pose_tuple(pose))
             fields.update(x=x, y=y, theta=theta)
+        if odometry is not None:
+            fields.update(odo_left=int(odometry[0]), odo_right=int(odometry[1]))
         return textproto.encode(fields)
 
     def _wait(self, seq: int, recv) -> Reply:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from scenes import Pose2D
-from scenes.transforms import wrap_angle
+from scenes import Pose2D, Robot
+from scenes.transforms import rotation, wrap_angle
 
 GATE_99 = 11.345  # χ² with 3 degrees of freedom, 99 %: a good estimate passes 99 times in 100
 
@@ -62,6 +62,30 @@ def noise_for_model(metrics: dict, base: FilterNoise | None = None) -> FilterNoi
         estimate_theta=math.radians(theta / 0.674) if theta else base.estimate_theta,
         gate=base.gate,
     )
+
+
+def odometry_of(robot: Robot) -> Odometry:
+    """A differential drive's odometry from its first two axes: the wheels are the solids
+    those joints turn; radius from the wheel's shape, track from the wheels' positions along
+    the axle; left is the wheel on the robot's +y side, which must be axis 0."""
+    joints = {j.name: j for j in robot.joints}
+    wheels = []
+    for name, _ in robot.axes[:2]:
+        joint = joints[name]
+        wheel = robot.solid(joint.body1 if joint.body1 != robot.main_body.name else joint.body2)
+        wheels.append((joint, wheel))
+    if len(wheels) != 2:
+        raise ValueError(f"robot {robot.name} has no two driven wheels (axes 0 and 1)")
+    main = robot.main_body.pose
+    inv = rotation(main).T
+    side = [float((inv @ (np.asarray(w.pose.position) - main.position))[1]) for _, w in wheels]
+    if not side[0] > 0 > side[1]:
+        raise ValueError(
+            f"robot {robot.name}: axis 0 ({wheels[0][0].name}) is not the left wheel; the "
+            "sim's odometry expects axis 0 left and axis 1 right"
+        )
+    ppr = wheels[0][0].drive.encoder_ppr
+    return Odometry(wheel_radius=wheels[0][1].shape.radius, track=side[0] - side[1], ppr=ppr)
 
 
 class PoseFilter:

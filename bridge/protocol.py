@@ -21,8 +21,10 @@ from bridge.frames import FORMATS
 from bridge.textproto import ProtocolError
 from scenes import Pose2D
 
-REQUEST_FIELDS = ("seq", "x", "y", "theta")
+ODO_FIELDS = ("odo_left", "odo_right")  # encoder counts of the last control period
+REQUEST_FIELDS = ("seq", "x", "y", "theta", *ODO_FIELDS)
 POSE_FIELDS = ("x", "y", "theta")
+MAX_COUNTS = 10**9  # encoder counts of one period: far beyond any wheel
 MAX_HEADER = 4096  # bytes of a ZeroMQ request's JSON header
 MAX_SEQ = 2**63 - 1
 
@@ -38,6 +40,7 @@ class Request:
     format: str | None = None
     width: int | None = None
     height: int | None = None
+    odometry: tuple[int, int] | None = None  # (left, right) counts: ask for the filtered pose
 
 
 @dataclass(frozen=True)
@@ -55,6 +58,7 @@ class Reply:
     ms: float | None = None
     age_ms: float | None = None
     error: str | None = None
+    filtered: Pose2D | None = None  # the pose filter's pose, for requests with odometry
 
     @property
     def ok(self) -> bool:
@@ -67,7 +71,7 @@ class Reply:
             out: dict = {} if self.seq is None else {"seq": self.seq}
             out["error"] = self.error
             return out
-        return {
+        out = {
             "seq": self.seq,
             "x": self.x,
             "y": self.y,
@@ -77,6 +81,9 @@ class Reply:
             "ms": round(self.ms, 3),
             "age_ms": round(self.age_ms, 3),
         }
+        if self.filtered is not None:
+            out.update(fx=self.filtered.x, fy=self.filtered.y, ftheta=self.filtered.theta)
+        return out
 
 
 def error_reply(seq: int | None, message: str) -> Reply:
@@ -102,10 +109,23 @@ def parse_udp(data: bytes) -> Request:
             missing = [n for n in POSE_FIELDS if n not in fields]
             raise ProtocolError(f"pose incomplete: {', '.join(given)} without {', '.join(missing)}")
         pose = Pose2D(*(textproto.number(fields, n) for n in POSE_FIELDS)) if given else None
+        odometry = _odometry({n: textproto.integer(fields, n) for n in ODO_FIELDS if n in fields})
     except ProtocolError as e:
         e.seq = seq
         raise
-    return Request(seq=seq, pose=pose)
+    return Request(seq=seq, pose=pose, odometry=odometry)
+
+
+def _odometry(counts: dict[str, object]) -> tuple[int, int] | None:
+    """(left, right) from the request's odometry fields, both or neither."""
+    if not counts:
+        return None
+    if len(counts) < 2:
+        raise ProtocolError(f"odometry incomplete: {next(iter(counts))} without its other wheel")
+    for name, v in counts.items():
+        if isinstance(v, bool) or not isinstance(v, int) or abs(v) > MAX_COUNTS:
+            raise ProtocolError(f"field {name!r} must be an integer count of at most {MAX_COUNTS}")
+    return counts["odo_left"], counts["odo_right"]
 
 
 def _udp_seq(fields: dict[str, str]) -> int:
@@ -137,6 +157,9 @@ def decode_udp_reply(data: bytes) -> Reply:
         markers=textproto.integer(fields, "markers"),
         ms=textproto.number(fields, "ms"),
         age_ms=textproto.number(fields, "age_ms"),
+        filtered=Pose2D(*(textproto.number(fields, n) for n in ("fx", "fy", "ftheta")))
+        if "fx" in fields
+        else None,
     )
 
 
@@ -168,18 +191,19 @@ def parse_zmq(parts: list[bytes]) -> Request:
 
 
 def _zmq_request(seq: int, header: dict, image: bytes | None) -> Request:
-    known = {"seq", "pose", "format", "width", "height"}
+    known = {"seq", "pose", "format", "width", "height", *ODO_FIELDS}
     unknown = sorted(set(header) - known)
     if unknown:
         raise ProtocolError(f"unknown header field {unknown[0]!r}; known: {', '.join(known)}")
+    odometry = _odometry({n: header[n] for n in ODO_FIELDS if n in header})
     if "pose" in header:
         if "format" in header or image is not None:
             raise ProtocolError("give either a pose or an image, not both")
-        return Request(seq=seq, pose=_json_pose(header["pose"]))
+        return Request(seq=seq, pose=_json_pose(header["pose"]), odometry=odometry)
     if "format" not in header:
         if image is not None:
             raise ProtocolError("an image part needs a 'format' in the header")
-        return Request(seq=seq)
+        return Request(seq=seq, odometry=odometry)
     fmt = header["format"]
     if fmt not in FORMATS:
         raise ProtocolError(f"unknown image format {fmt!r}; use one of {', '.join(FORMATS)}")
@@ -189,7 +213,8 @@ def _zmq_request(seq: int, header: dict, image: bytes | None) -> Request:
     for name, value in zip(("width", "height"), size, strict=True):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
             raise ProtocolError(f"header field {name!r} must be an integer")
-    return Request(seq=seq, image=image, format=fmt, width=size[0], height=size[1])
+    return Request(seq=seq, image=image, format=fmt, width=size[0], height=size[1],
+                   odometry=odometry)  # fmt: skip
 
 
 def _json_pose(pose: object) -> Pose2D:
@@ -218,4 +243,6 @@ def decode_zmq_reply(data: bytes) -> Reply:
     if not isinstance(fields, dict):
         raise ProtocolError("reply is not a JSON object")
     known = {k: fields[k] for k in Reply.__dataclass_fields__ if k in fields}
+    if "fx" in fields:
+        known["filtered"] = Pose2D(fields["fx"], fields["fy"], fields["ftheta"])
     return Reply(**known)

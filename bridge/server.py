@@ -214,6 +214,7 @@ class Server:
 
     def _reject(self, job: Job, why: str) -> None:
         self._count("rejected")
+        self.service.advance(job.request, job.origin)  # its wheel motion still counts
         self._send(job.origin, error_reply(job.request.seq, why))
 
     def _forward_replies(self) -> None:
@@ -261,6 +262,7 @@ class Server:
                         job.request.seq, f"stale: waited more than {self.max_wait * 1000:.0f} ms"
                     )
                     self._count("rejected")
+                    self.service.advance(job.request, job.origin)
                 else:
                     reply = self._answer(job)
                 kind, where = job.origin
@@ -273,7 +275,7 @@ class Server:
 
     def _answer(self, job: Job) -> Reply:
         try:
-            reply = self.service.answer(job.request, job.received)
+            reply = self.service.answer(job.request, job.received, job.origin)
         except Exception:  # a bug or a failing renderer must not stop the server
             log.exception("request %d failed", job.request.seq)
             reply = error_reply(job.request.seq, "internal error; see the server's log")

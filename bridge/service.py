@@ -8,17 +8,25 @@ it from one worker thread.
 
 from __future__ import annotations
 
+import contextlib
+import threading
 import time
+from collections import OrderedDict
+from collections.abc import Hashable
 from pathlib import Path
 
 import numpy as np
 
 import scenes
 from bridge.camera_stream import CameraStream
+from bridge.ekf import PoseFilter, noise_for_model, odometry_of
 from bridge.frames import decode_image
 from bridge.protocol import Reply, Request, error_reply
 from bridge.textproto import ProtocolError
 from estimator.inference import PoseEstimator
+from scenes import Pose2D
+
+MAX_FILTERS = 64  # clients with a pose filter at once
 
 
 class PoseService:
@@ -39,6 +47,15 @@ class PoseService:
         self.camera = camera
         width, height = estimator.input_size
         self.world = scenes.World(scene, width=width, height=height, renderer=renderer)
+        # One pose filter per client that sends odometry; the oldest is dropped past the cap.
+        self._filters: OrderedDict[Hashable, PoseFilter] = OrderedDict()
+        self._filters_lock = threading.Lock()
+        self._noise = noise_for_model(estimator.info.get("metrics", {}))
+        self._odometry = None
+        if scene.camera is not None:
+            # not a differential drive: requests with odometry get an error reply
+            with contextlib.suppress(ValueError, KeyError):
+                self._odometry = odometry_of(scene.robots[scene.camera.robot])
 
     @classmethod
     def open(
@@ -60,18 +77,29 @@ class PoseService:
         """Disconnect the mirror world."""
         self.world.close()
 
-    def answer(self, request: Request, received: float) -> Reply:
-        """The reply to `request`, which arrived at `received` (time.monotonic() seconds).
+    def answer(self, request: Request, received: float, client: Hashable = None) -> Reply:
+        """The reply to `request` from `client`, which arrived at `received`
+        (time.monotonic() seconds). With odometry, the client's pose filter moves by it and
+        takes the estimate; the reply carries the filtered pose.
 
         Bad images and missing camera frames give error replies; other errors propagate.
         """
         try:
+            if request.odometry is not None and self._odometry is None:
+                raise ProtocolError("odometry given, but the scene's camera robot has no two "
+                                    "driven wheels to apply it to")  # fmt: skip
             rgb, captured = self._image(request, received)
             estimate = self.estimator.predict(rgb)
         except (ProtocolError, ValueError) as e:
+            self.advance(request, client)
             return error_reply(request.seq, str(e))
+        filtered = None
+        if request.odometry is not None:
+            pose = Pose2D(estimate.x, estimate.y, estimate.theta)
+            filtered = self._filter(request, client, pose, not estimate.ambiguous)
         now = time.monotonic()
         return Reply(
+            filtered=filtered,
             seq=request.seq,
             x=estimate.x,
             y=estimate.y,
@@ -81,6 +109,36 @@ class PoseService:
             ms=(now - received) * 1000.0,
             age_ms=(now - captured) * 1000.0,
         )
+
+    def advance(self, request: Request, client: Hashable) -> None:
+        """Move `client`'s filter by the odometry of a request that gets no estimate (rejected
+        as busy or stale, or failed), so that no wheel motion is lost. Thread-safe."""
+        if request.odometry is None or self._odometry is None:
+            return
+        with self._filters_lock:
+            filt = self._filters.get(client)
+            if filt is not None:
+                filt.predict(*request.odometry)
+
+    def _filter(self, request: Request, client: Hashable, pose: Pose2D, valid: bool):
+        """The client's filtered pose after this request's odometry and estimate; a new
+        filter starts at the first valid estimate (None until then)."""
+        with self._filters_lock:
+            filt = self._filters.get(client)
+            if filt is None:
+                if not valid:
+                    return None
+                filt = PoseFilter(pose, self._odometry, self._noise,
+                                  start_sigma=(self._noise.estimate_xy,
+                                               self._noise.estimate_theta))  # fmt: skip
+                self._filters[client] = filt
+                while len(self._filters) > MAX_FILTERS:
+                    self._filters.popitem(last=False)
+            else:
+                self._filters.move_to_end(client)
+                filt.predict(*request.odometry)
+                filt.update(pose, ambiguous=not valid)
+            return filt.pose
 
     def _image(self, request: Request, received: float) -> tuple[np.ndarray, float]:
         """The request's image and when it was taken (time.monotonic() seconds)."""

@@ -15,12 +15,11 @@ import numpy as np
 import zmq
 
 import scenes
-from bridge.ekf import Odometry
+from bridge.ekf import Odometry, odometry_of
 from bridge.frames import rgb_to_simtwo_frame
 from bridge.physics import Physics
 from bridge.simtwo_api import SimTwoAPI
 from scenes.camera import SIMTWO_FRAME
-from scenes.transforms import rotation
 
 Controller = Callable[[SimTwoAPI], None]
 
@@ -86,30 +85,6 @@ class Sim:
     def odometry(self) -> Odometry:
         """Wheel radius, track and encoder resolution of the camera robot's axes 0 and 1."""
         return odometry_of(self.scene.robots[self.robot])
-
-
-def odometry_of(robot: scenes.Robot) -> Odometry:
-    """A differential drive's odometry from its first two axes: the wheels are the solids
-    those joints turn; radius from the wheel's shape, track from the wheels' positions along
-    the axle; left is the wheel on the robot's +y side, which must be axis 0."""
-    joints = {j.name: j for j in robot.joints}
-    wheels = []
-    for name, _ in robot.axes[:2]:
-        joint = joints[name]
-        wheel = robot.solid(joint.body1 if joint.body1 != robot.main_body.name else joint.body2)
-        wheels.append((joint, wheel))
-    if len(wheels) != 2:
-        raise ValueError(f"robot {robot.name} has no two driven wheels (axes 0 and 1)")
-    main = robot.main_body.pose
-    inv = rotation(main).T
-    side = [float((inv @ (np.asarray(w.pose.position) - main.position))[1]) for _, w in wheels]
-    if not side[0] > 0 > side[1]:
-        raise ValueError(
-            f"robot {robot.name}: axis 0 ({wheels[0][0].name}) is not the left wheel; the "
-            "sim's odometry expects axis 0 left and axis 1 right"
-        )
-    ppr = wheels[0][0].drive.encoder_ppr
-    return Odometry(wheel_radius=wheels[0][1].shape.radius, track=side[0] - side[1], ppr=ppr)
 
 
 class CameraPublisher:

@@ -101,6 +101,26 @@ def test_bad_requests_say_what_is_wrong(data: bytes, message: str, seq: int | No
     assert info.value.seq == seq
 
 
+def test_requests_with_odometry() -> None:
+    data = Client.udp_request(3, None, (12, -4))
+    assert data == b"seq\r\n3\r\n\r\nodo_left\r\n12\r\n\r\nodo_right\r\n-4\r\n\r\n"
+    assert protocol.parse_udp(data) == Request(seq=3, odometry=(12, -4))
+    with pytest.raises(ProtocolError, match="odometry incomplete: odo_left without"):
+        protocol.parse_udp(b"seq\n3\nodo_left\n12\n")
+    with pytest.raises(ProtocolError, match=re.escape("'odo_right': '1.5' is not an integer")):
+        protocol.parse_udp(b"seq\n3\nodo_left\n12\nodo_right\n1.5\n")
+    head = b'{"seq": 4, "odo_left": 1, "odo_right": 2, "pose": {"x": 0, "y": 0, "theta": 0}}'
+    assert protocol.parse_zmq([head]).odometry == (1, 2)
+    with pytest.raises(ProtocolError, match="'odo_right' must be an integer count"):
+        protocol.parse_zmq([b'{"seq": 4, "odo_left": 1, "odo_right": 2.5}'])
+    reply = Reply(seq=1, x=0.5, y=0.25, theta=1.0, valid=True, markers=1, ms=3.0, age_ms=2.0,
+                  filtered=Pose2D(0.49, 0.26, 0.99))  # fmt: skip
+    text = protocol.encode_udp(reply).decode()
+    assert simtwo_decode(text, "fx", 0) == 0.49 and simtwo_decode(text, "ftheta", 0) == 0.99
+    assert protocol.decode_udp_reply(text.encode()) == reply
+    assert protocol.decode_zmq_reply(protocol.encode_zmq(reply)) == reply
+
+
 def test_zmq_requests() -> None:
     head = json.dumps({"seq": 9, "pose": {"x": 0.1, "y": -0.2, "theta": 3}}).encode()
     assert protocol.parse_zmq([head]) == Request(seq=9, pose=Pose2D(0.1, -0.2, 3.0))

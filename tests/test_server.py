@@ -191,6 +191,26 @@ def test_zmq_requests_with_a_pose_and_from_req_sockets(server: ServerProcess, po
     assert set(answer) == {"seq", "x", "y", "theta", "valid", "markers", "ms", "age_ms"}
 
 
+def test_clients_sending_odometry_get_their_own_filtered_pose(
+    server: ServerProcess, simtwo_camera, pose: Pose2D
+) -> None:
+    rgb = simtwo_camera.render(pose)  # 640×480: its markers decode, so estimates are valid
+    with Client(server.zmq, timeout=10) as a, Client(server.zmq, timeout=10) as b:
+        assert a.query(image=rgb).filtered is None  # no odometry: no filter
+        first = a.query(image=rgb, odometry=(0, 0))
+        assert first.valid
+        start = first.filtered  # a filter starts at the first valid estimate
+        assert start == pytest.approx(Pose2D(first.x, first.y, first.theta), abs=1e-5)
+        # 36 counts = a tenth of a wheel turn, 20 mm: both wheels forward move it ahead
+        moved = a.query(image=rgb, odometry=(36, 36)).filtered
+        ahead = (moved.x - start.x) * math.cos(start.theta) + (moved.y - start.y) * math.sin(
+            start.theta
+        )
+        assert 0.0 < ahead < 0.0205  # the same image pulls it back a little
+        again = b.query(image=rgb, odometry=(0, 0)).filtered  # another client, a new filter
+        assert again == pytest.approx(start, abs=1e-5)
+
+
 def _mutations(valid: bytes, rng: random.Random, n: int) -> list[bytes]:
     """Malformed and random datagrams: random bytes and text, and mangled valid requests."""
     specials = [b"", b"\r\n", b"seq", b"seq\r\n", b"seq\r\nNaN\r\n", b"seq\r\n1\r\nx\r\ninf\r\n",

@@ -15,11 +15,11 @@ import zmq
 import scenes
 from bridge.camera_stream import CameraStream
 from bridge.drive import Estimate, Sample, Trajectory, bridge_source, drive_route, errors
-from bridge.ekf import PoseFilter
+from bridge.ekf import PoseFilter, odometry_of
 from bridge.launch import start_server
 from bridge.motor import AxisState, motor_torque, volts_for_speed
 from bridge.route import Route, RouteError, Waypoint, load_route
-from bridge.sim import CameraPublisher, Sim, odometry_of
+from bridge.sim import CameraPublisher, Sim
 from scenes import Pose2D
 from scenes.model import Drive, Motor
 
