@@ -1,7 +1,7 @@
 """Closed loop: the sim drives a route, localized by the estimator through the pose filter.
 
 Each control period: the encoder counts move the filter (and a dead-reckoning pose, for
-comparison); every `estimate_every` periods the camera image (or, over UDP, the true pose
+comparison); every `frame_every` periods the camera image (or, over UDP, the true pose
 for the bridge to render) goes to the estimator and its answer updates the filter; the
 follower steers by the filtered pose. Every period is recorded as a `Sample`.
 """
@@ -90,7 +90,7 @@ def drive_route(
     source: EstimateSource,
     *,
     seconds: float = 120.0,
-    estimate_every: int = 1,
+    frame_every: int = 1,
     noise: FilterNoise | None = None,
     progress: Callable[[Sample], None] | None = None,
 ) -> Trajectory:
@@ -115,7 +115,7 @@ def drive_route(
 
     end = sim.calls + round(seconds / sim.period)  # counted, not summed: float times drift
     while sim.calls < end and not follower.done:
-        estimate = source(sim) if sim.calls % estimate_every == 0 else None
+        estimate = source(sim) if sim.calls % frame_every == 0 else None
         latest[0] = estimate
         t, true = sim.time, sim.pose()
         sim.step(controller)  # the filter now holds the pose at `t`, like `true`

@@ -36,8 +36,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "sent the true pose to render (co-simulation); tcp://HOST:PORT: a bridge, "
                    "sent the camera image")  # fmt: skip
     s.add_argument("--seconds", type=float, default=120.0, help="simulated time at most (s)")
-    s.add_argument("--estimate-every", type=int, default=1, metavar="N",
-                   help="ask the estimator every N control periods (default 1)")  # fmt: skip
+    s.add_argument("--frame-every", type=int, default=1, metavar="N",
+                   help="take a camera frame every N control periods, for the estimator and "
+                   "--publish-camera (default 1: 25 frames/s at SimTwo's 40 ms)")  # fmt: skip
     s.add_argument(
         "--publish-camera",
         default=None,
@@ -94,11 +95,11 @@ def _sim(args: argparse.Namespace) -> int:
 
             def progress(sample) -> None:
                 bar.update(round(sample.t, 1) - bar.n)  # tqdm throttles the redraws
-                if publisher is not None:
+                if publisher is not None and sim.calls % args.frame_every == 0:
                     publisher.publish(sim.camera())
 
             run = drive_route(sim, route, source, seconds=args.seconds, noise=noise,
-                              estimate_every=args.estimate_every, progress=progress)  # fmt: skip
+                              frame_every=args.frame_every, progress=progress)  # fmt: skip
     finally:
         bar.close()
         if client is not None:
