@@ -269,3 +269,14 @@ def test_the_demo_runs_on_the_bundled_scene(tmp_path: Path, capsys) -> None:
     for f in ("eval/report.md", "sim/trajectory.csv", "sim/paths.png", "sim/summary.md"):
         assert (tmp_path / f).stat().st_size > 0
     assert len((tmp_path / "sim/trajectory.csv").read_text().splitlines()) == 1 + 100
+
+
+def test_the_sim_command_names_a_bad_route_file(tmp_path: Path, capsys) -> None:
+    from bridge.cli import main
+
+    bad = tmp_path / "route.toml"
+    bad.write_text("[[waypoint]]\nx = 0.1\n")
+    assert main(["sim", "--route", str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert f"{bad}: waypoint 1: y is missing" in capsys.readouterr().err
+    assert main(["sim", "--estimator", "http://x", "--out", str(tmp_path / "out")]) == 2
+    assert "use local, udp://HOST:PORT or tcp://HOST:PORT" in capsys.readouterr().err
