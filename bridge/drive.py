@@ -14,6 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from bridge.ekf import FilterNoise, PoseFilter
 from bridge.route import Follower, Route
 from bridge.sim import Sim
@@ -151,7 +153,6 @@ def _xyz(p: Pose2D) -> list[str]:
 def errors(trajectory: Trajectory) -> dict[str, dict[str, float]]:
     """Position (m) and heading (rad) errors against the true pose of odometry, raw valid
     estimates and the filter: mean, p95 and max of each."""
-    import numpy as np
 
     def stats(pairs: list[tuple[Pose2D, Pose2D]]) -> dict[str, float]:
         if not pairs:
