@@ -20,17 +20,8 @@ from bridge.ekf import FilterNoise, PoseFilter
 from bridge.route import Follower, Route
 from bridge.sim import Sim
 from bridge.simtwo_api import SimTwoAPI
+from estimator.estimate import Estimate
 from scenes import Pose2D
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """An estimator's answer: the pose, whether a marker backed it, how many."""
-
-    pose: Pose2D
-    valid: bool
-    markers: int
-
 
 # Given the sim, the estimator's answer for the robot's current view (None: no answer).
 EstimateSource = Callable[[Sim], Estimate | None]
@@ -40,8 +31,7 @@ def local_source(estimator) -> EstimateSource:
     """Estimate in this process from the sim's camera (a `PoseEstimator`)."""
 
     def estimate(sim: Sim) -> Estimate:
-        e = estimator.predict(sim.camera())
-        return Estimate(Pose2D(e.x, e.y, e.theta), not e.ambiguous, e.markers)
+        return estimator.predict(sim.camera())
 
     return estimate
 
@@ -55,7 +45,7 @@ def bridge_source(client) -> EstimateSource:
         reply = client.query(sim.pose()) if over_udp else client.query(image=sim.camera())
         if not reply.ok:
             return None
-        return Estimate(Pose2D(reply.x, reply.y, reply.theta), bool(reply.valid), reply.markers)
+        return Estimate(reply.x, reply.y, reply.theta, reply.markers, not reply.valid)
 
     return estimate
 
@@ -112,7 +102,7 @@ def drive_route(
         filt.predict(left, right)
         dead.predict(left, right)
         if latest[0] is not None:
-            filt.update(latest[0].pose, ambiguous=not latest[0].valid)
+            filt.update(latest[0].pose, ambiguous=latest[0].ambiguous)
         follower.control(api, filt.pose, sim.time)
 
     end = sim.calls + round(seconds / sim.period)  # counted, not summed: float times drift
@@ -140,7 +130,7 @@ def write_csv(trajectory: Trajectory, path: Path) -> Path:
                     "odo_y", "odo_theta", "waypoint"])  # fmt: skip
         for s in trajectory.samples:
             e = s.estimate
-            est = [*_xyz(e.pose), int(e.valid), e.markers] if e else [""] * 5
+            est = [*_xyz(e.pose), int(not e.ambiguous), e.markers] if e else [""] * 5
             w.writerow([f"{s.t:.3f}", *_xyz(s.true), *est, *_xyz(s.filtered), *_xyz(s.odometry),
                         s.waypoint])  # fmt: skip
     return path
@@ -165,7 +155,7 @@ def errors(trajectory: Trajectory) -> dict[str, dict[str, float]]:
                 "n": len(pairs)}  # fmt: skip
 
     samples = trajectory.samples
-    valid = [s for s in samples if s.estimate is not None and s.estimate.valid]
+    valid = [s for s in samples if s.estimate is not None and not s.estimate.ambiguous]
     return {
         "odometry": stats([(s.odometry, s.true) for s in samples]),
         "estimates": stats([(s.estimate.pose, s.true) for s in valid]),

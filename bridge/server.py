@@ -122,7 +122,7 @@ class Server:
         self._stop.set()
 
     def close(self) -> None:
-        """Stop the worker and the camera thread, close every socket."""
+        """Stop the I/O and camera threads, close every socket."""
         self._stop.set()
         if self._io is not None:
             self._io.join(timeout=5.0)
@@ -139,8 +139,8 @@ class Server:
     # --- the loop -----------------------------------------------------------------------
 
     def serve(self) -> None:
-        """Answer requests until `stop()`. The network runs in the calling thread: PyTorch's
-        OpenMP threads are 2.5× slower driven from any other (docs/benchmarks.md)."""
+        """Answer requests until `stop()`. Estimation runs in the calling thread: PyTorch's
+        OpenMP threads are 2.8× slower driven from any other (docs/benchmarks.md)."""
         self._io = threading.Thread(target=self._io_loop, name="bridge-io", daemon=True)
         self._io.start()
         try:
@@ -166,7 +166,7 @@ class Server:
                 self._forward_replies()
             deadline = time.monotonic() - self.max_wait
             for job in self.backlog.expire(deadline):
-                self._reject(job, f"stale: waited more than {self.max_wait * 1000:.0f} ms")
+                self._send(job.origin, self._rejection(job, self._stale))
 
     def _read_udp(self) -> None:
         for _ in range(256):  # then let the other sockets have a turn
@@ -210,12 +210,18 @@ class Server:
             self._send(origin, error_reply(e.seq, str(e)))
             return
         for job in self.backlog.put(Job(request, received, origin)):
-            self._reject(job, f"busy: {self.backlog.capacity} newer requests came first")
+            busy = f"busy: {self.backlog.capacity} newer requests came first"
+            self._send(job.origin, self._rejection(job, busy))
 
-    def _reject(self, job: Job, why: str) -> None:
+    @property
+    def _stale(self) -> str:
+        return f"stale: waited more than {self.max_wait * 1000:.0f} ms"
+
+    def _rejection(self, job: Job, why: str) -> Reply:
+        """The reply to a request that gets no estimate; its wheel motion still counts."""
         self._count("rejected")
-        self.service.advance(job.request, job.origin)  # its wheel motion still counts
-        self._send(job.origin, error_reply(job.request.seq, why))
+        self.service.advance(job.request, job.origin)
+        return error_reply(job.request.seq, why)
 
     def _forward_replies(self) -> None:
         while True:
@@ -245,7 +251,7 @@ class Server:
         except zmq.Again:  # that client stopped reading: its reply is dropped
             self._count("dropped")
 
-    # --- the worker ---------------------------------------------------------------------
+    # --- estimation, in the calling thread ---------------------------------------------
 
     def _work(self) -> None:
         push = self._context.socket(zmq.PUSH)
@@ -256,13 +262,8 @@ class Server:
                 job = self.backlog.take(timeout=0.05)
                 if job is None:
                     continue
-                waited = time.monotonic() - job.received
-                if waited > self.max_wait:
-                    reply = error_reply(
-                        job.request.seq, f"stale: waited more than {self.max_wait * 1000:.0f} ms"
-                    )
-                    self._count("rejected")
-                    self.service.advance(job.request, job.origin)
+                if time.monotonic() - job.received > self.max_wait:
+                    reply = self._rejection(job, self._stale)
                 else:
                     reply = self._answer(job)
                 kind, where = job.origin

@@ -95,8 +95,7 @@ class PoseService:
             return error_reply(request.seq, str(e))
         filtered = None
         if request.odometry is not None:
-            pose = Pose2D(estimate.x, estimate.y, estimate.theta)
-            filtered = self._filter(request, client, pose, not estimate.ambiguous)
+            filtered = self._filter(request, client, estimate.pose, not estimate.ambiguous)
         now = time.monotonic()
         return Reply(
             filtered=filtered,

@@ -170,7 +170,7 @@ def plot_paths(run, scene, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(10, 7.5))
     draw_top_view(ax, scene)
     s = run.samples
-    est = [x.estimate for x in s if x.estimate is not None and x.estimate.valid]
+    est = [x.estimate for x in s if x.estimate is not None and not x.estimate.ambiguous]
     if est:
         ax.scatter([e.pose.x for e in est], [e.pose.y for e in est], s=4, color="tab:orange",
                    alpha=0.5, label="estimates", zorder=4)  # fmt: skip

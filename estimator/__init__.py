@@ -19,8 +19,12 @@ def __getattr__(name: str):
         from estimator.shards import merge
 
         return merge
+    if name == "Estimate":
+        from estimator.estimate import Estimate
+
+        return Estimate
     # These need PyTorch.
-    if name in ("PoseEstimator", "Estimate"):
+    if name == "PoseEstimator":
         import estimator.inference as inference
 
         return getattr(inference, name)

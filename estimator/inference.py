@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
 
+from estimator.estimate import Estimate
 from estimator.modeldir import LoadedModel, load_model
 from estimator.options import RUNTIMES
 from scenes.loader import BUNDLED_SCENE
@@ -19,22 +19,6 @@ from scenes.markers import aruco_detector, decoded_ids
 log = logging.getLogger(__name__)
 # The pose model shipped for the bundled scene (how it was made: docs/estimator.md).
 BUNDLED_MODEL = BUNDLED_SCENE / "model"
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A pose estimate in SimTwo's world frame: x, y in m, theta in rad in (−π, π].
-
-    markers: ArUco markers decoded in the image; ambiguous: none was, so the estimate is
-    untrustworthy (the paper removes such images from its data; a filter should fall back on
-    odometry).
-    """
-
-    x: float
-    y: float
-    theta: float
-    markers: int
-    ambiguous: bool
 
 
 class PoseEstimator:

@@ -14,12 +14,13 @@ import zmq
 
 import scenes
 from bridge.camera_stream import CameraStream
-from bridge.drive import Estimate, Sample, Trajectory, bridge_source, drive_route, errors
+from bridge.drive import Sample, Trajectory, bridge_source, drive_route, errors
 from bridge.ekf import PoseFilter, odometry_of
 from bridge.launch import start_server
 from bridge.motor import AxisState, motor_torque, volts_for_speed
 from bridge.route import Route, RouteError, Waypoint, load_route
 from bridge.sim import CameraPublisher, Sim
+from estimator.estimate import Estimate
 from scenes import Pose2D
 from scenes.model import Drive, Motor
 
@@ -150,7 +151,8 @@ def _recorded_run(sim_scene) -> Trajectory:
     with Sim(sim_scene, image_size=(64, 48)) as sim:
 
         def perfect(s: Sim) -> Estimate:
-            return Estimate(s.pose(), True, 3)
+            p = s.pose()
+            return Estimate(p.x, p.y, p.theta, markers=3, ambiguous=False)
 
         return drive_route(sim, route, perfect, seconds=30)
 
