@@ -12,6 +12,7 @@ from bridge.serve import add_commands as add_serve_commands
 from bridge.sim_cli import add_commands as add_sim_commands
 from estimator.cli import add_commands as add_estimator_commands
 from estimator.dataset import DatasetError
+from pascal.cli import add_commands as add_pascal_commands
 from scenes import SceneError
 from scenes.cli import add_commands as add_scene_commands
 
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_serve_commands(sub)
     add_sim_commands(sub)
     add_demo_commands(sub)
+    add_pascal_commands(sub)
     return parser
 
 

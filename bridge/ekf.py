@@ -36,6 +36,15 @@ class Odometry:
         k = 2 * math.pi * self.wheel_radius / self.ppr
         return counts_left * k, counts_right * k
 
+    def move(self, pose: Pose2D, counts_left: int, counts_right: int) -> Pose2D:
+        """Dead reckoning: `pose` moved by one period's counts along the arc (its mid-point
+        heading), world frame."""
+        dl, dr = self.distances(counts_left, counts_right)
+        ds, dth = (dl + dr) / 2.0, (dr - dl) / self.track
+        mid = pose.theta + dth / 2.0
+        return Pose2D(pose.x + ds * math.cos(mid), pose.y + ds * math.sin(mid),
+                      wrap_angle(pose.theta + dth))  # fmt: skip
+
 
 @dataclass(frozen=True)
 class FilterNoise:
@@ -129,7 +138,8 @@ class PoseFilter:
             [-1.0 / b, 1.0 / b],
         ])  # fmt: skip
         M = np.diag([self.noise.slip * abs(dl) + 1e-12, self.noise.slip * abs(dr) + 1e-12])
-        self._kf.x = np.array([x + ds * c, y + ds * s, wrap_angle(theta + dth)])
+        moved = self.odometry.move(Pose2D(x, y, theta), counts_left, counts_right)
+        self._kf.x = np.array([moved.x, moved.y, moved.theta])
         self._kf.P = F @ self._kf.P @ F.T + W @ M @ W.T
         return self.pose
 

@@ -112,8 +112,9 @@ def _sim(args: argparse.Namespace) -> int:
     return 0 if run.complete else 1
 
 
-def write_outputs(run, scene, out: Path) -> dict:
-    """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary."""
+def write_outputs(run, scene, out: Path, extra: dict | None = None) -> dict:
+    """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary.
+    `extra` adds to the summary; its "facts", a sentence, replaces the one on the filter."""
     from bridge.drive import errors, write_csv
 
     out.mkdir(parents=True, exist_ok=True)
@@ -127,6 +128,7 @@ def write_outputs(run, scene, out: Path) -> dict:
         "estimates_accepted": run.accepted,
         "estimates_rejected": run.rejected,
         "errors": errors(run),
+        **(extra or {}),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "summary.md").write_text(summary_text(run, summary) + "\n\n![paths](paths.png)\n")
@@ -136,10 +138,12 @@ def write_outputs(run, scene, out: Path) -> dict:
 
 def summary_text(run, summary: dict) -> str:
     """The summary as a Markdown table: errors of odometry, estimates and filter."""
+    facts = summary.get("facts") or (
+        f"Estimates used by the filter: {summary['estimates_accepted']}, gated out: "
+        f"{summary['estimates_rejected']}.")  # fmt: skip
     lines = [f"# {summary['route']}", "",
              f"Reached {summary['reached']} of {summary['waypoints']} waypoints in "
-             f"{summary['seconds']:.1f} s of simulated time; estimates used by the filter: "
-             f"{summary['estimates_accepted']}, gated out: {summary['estimates_rejected']}.", "",
+             f"{summary['seconds']:.1f} s of simulated time. {facts}", "",
              "| pose from | position error mean / p95 / max [mm] | heading error mean / p95 / "
              "max [°] |", "|---|--:|--:|"]  # fmt: skip
     names = {"odometry": "odometry alone", "estimates": "raw estimates (valid)",

@@ -1,0 +1,2 @@
+"""SimTwo Pascal scripts, run headless: a Free Pascal host compiles a ``control.pas`` unchanged
+with SimTwo's script functions and runs it in lock-step with the Python sim (docs/pascal.md)."""

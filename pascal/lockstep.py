@@ -1,0 +1,212 @@
+"""The lock-step link between the Python sim and a compiled script host (docs/pascal.md).
+
+The host runs as a subprocess; its standard input and output carry one text line per item.
+Before each Control call the sim sends the robots' state; the host runs the script once and
+answers with the references the script set, its WriteLn lines and the datagrams it sent and
+read. Nothing waits on the wall clock except the host's wait for UDP replies (bounded), so
+runs repeat.
+"""
+
+from __future__ import annotations
+
+import queue
+import subprocess
+import threading
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pascal.build import PascalError
+from scenes import Pose2D, Scene
+
+
+@dataclass(frozen=True)
+class AxisState:
+    """One axis before a Control call: joint angle (rad), speed (rad/s), encoder counts of
+    the last period, motor current (A) and voltage (V)."""
+
+    pos: float
+    speed: float
+    odo: int
+    current: float
+    volts: float
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """One robot before a Control call: main-body pose and velocity (world frame; m, rad,
+    m/s, rad/s) and its axes in SimTwo's order."""
+
+    pose: Pose2D
+    velocity: Pose2D
+    axes: tuple[AxisState, ...]
+
+
+@dataclass
+class Outcome:
+    """What one Control call did."""
+
+    volts: dict[tuple[int, int], float] = field(default_factory=dict)  # (robot, axis) → V
+    torques: dict[tuple[int, int], float] = field(default_factory=dict)  # → N·m
+    moves: list[tuple[int, float, float, float, float]] = field(default_factory=list)
+    log: list[str] = field(default_factory=list)  # WriteLn lines
+    sent: list[tuple[str, int, bytes]] = field(default_factory=list)  # (ip, port, datagram)
+    received: list[bytes] = field(default_factory=list)  # datagrams read before the call
+    missing: int = 0  # replies the host waited for in vain
+    error: str | None = None  # the exception that stopped the script
+
+
+def _num(v: float) -> str:
+    return repr(float(v))
+
+
+class Host:
+    """A compiled script host (`pascal.build.compile_script`) in lock-step.
+
+    `udp` = (address, port) binds the script socket there (port 0: any free one; None: no
+    socket, as SimTwo with "UDP Connect" unticked); `udp_wait` (s) bounds the wait for the
+    replies to the last call's datagrams. `constants` are what GetSceneConstant reads.
+    `timeout` (s) bounds one Control call: a script that loops for ever is stopped.
+    """
+
+    def __init__(
+        self,
+        binary: Path,
+        scene: Scene,
+        *,
+        period: float,
+        dt: float,
+        constants: Mapping[str, float] | None = None,
+        udp: tuple[str, int] | None = ("127.0.0.1", 9808),
+        udp_wait: float = 2.0,
+        seed: int = 0,
+        timeout: float = 30.0,
+    ) -> None:
+        self.timeout = timeout
+        self.udp_port: int | None = None
+        self._proc = subprocess.Popen([str(binary)], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      text=True, encoding="latin-1", bufsize=1)  # fmt: skip
+        self._lines: queue.Queue[str | None] = queue.Queue()
+        # A thread reads the host's output, so that a hung script cannot hang the sim.
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        setup = [f"period {_num(period)}", f"dt {_num(dt)}", f"seed {int(seed)}"]
+        if udp is not None:
+            setup.append(f"udp {udp[0]} {int(udp[1])} {round(udp_wait * 1000)}")
+        for r, robot in enumerate(scene.robots):
+            setup.append(f"robot {_word(robot.name)}")
+            setup += [f"axis {r} {_word(name)} {part}" for name, part in robot.axes]
+        for name, value in (constants if constants is not None else scene.constants).items():
+            setup.append(f"const {_word(name)} {_num(value)}")
+        try:
+            self._send([*setup, "go"])
+            for line in self._until("ready"):
+                if line.startswith("udp "):
+                    self.udp_port = int(line.split()[2])
+        except PascalError:
+            self.close()
+            raise
+
+    def control(self, robots: Iterable[RobotState]) -> Outcome:
+        """Run one Control call (Initialize first, on the first) with this state."""
+        lines = ["step"]
+        for r, robot in enumerate(robots):
+            p, v = robot.pose, robot.velocity
+            lines.append(f"pose {r} {_num(p.x)} {_num(p.y)} {_num(p.theta)}")
+            lines.append(f"vel {r} {_num(v.x)} {_num(v.y)} {_num(v.theta)}")
+            for i, a in enumerate(robot.axes):
+                lines.append(f"axis {r} {i} {_num(a.pos)} {_num(a.speed)} {int(a.odo)} "
+                             f"{_num(a.current)} {_num(a.volts)}")  # fmt: skip
+        self._send([*lines, "go"])
+        out = Outcome()
+        for line in self._until("done"):
+            kind, _, rest = line.partition(" ")
+            words = rest.split()
+            if kind == "volts":
+                out.volts[int(words[0]), int(words[1])] = float(words[2])
+            elif kind == "torque":
+                out.torques[int(words[0]), int(words[1])] = float(words[2])
+            elif kind == "setpos":
+                out.moves.append((int(words[0]), *map(float, words[1:5])))
+            elif kind == "log":
+                out.log.append(_unhex(words[0]).decode("latin-1"))
+            elif kind == "sent":
+                out.sent.append((words[0], int(words[1]), _unhex(words[2])))
+            elif kind == "recv":
+                out.received.append(_unhex(words[0]))
+            elif kind == "missing":
+                out.missing = int(words[0])
+            elif kind == "error":
+                out.error = _unhex(words[0]).decode("latin-1")
+            else:
+                raise PascalError(f"the script host said {line!r}")
+        return out
+
+    def close(self) -> None:
+        """Stop the host (it ends at "quit" or at the end of its input)."""
+        if self._proc.poll() is None:
+            try:
+                self._proc.stdin.write("quit\n")
+                self._proc.stdin.close()
+                self._proc.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                self._proc.kill()
+                self._proc.wait()
+        self._reader.join(timeout=5)
+        self._proc.stderr.close()
+
+    def __enter__(self) -> Host:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _read(self) -> None:
+        for line in self._proc.stdout:
+            self._lines.put(line.rstrip("\n"))
+        self._lines.put(None)
+
+    def _send(self, lines: list[str]) -> None:
+        try:
+            self._proc.stdin.write("\n".join(lines) + "\n")
+            self._proc.stdin.flush()
+        except OSError as e:
+            raise PascalError(f"the script host has stopped: {self._stderr()}") from e
+
+    def _until(self, end: str) -> list[str]:
+        """The host's lines up to `end`; PascalError when it fails, exits or hangs."""
+        got = []
+        while True:
+            try:
+                line = self._lines.get(timeout=self.timeout)
+            except queue.Empty:
+                self._proc.kill()
+                raise PascalError(f"the script did not return within {self.timeout:g} s "
+                                  "(an endless loop?): stopped it") from None  # fmt: skip
+            if line is None:
+                raise PascalError(f"the script host exited: {self._stderr()}")
+            if line.startswith("fatal "):
+                raise PascalError(f"the script host: {_unhex(line[6:]).decode('latin-1')}")
+            if line == end:
+                return got
+            got.append(line)
+
+    def _stderr(self) -> str:
+        try:
+            self._proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+        text = self._proc.stderr.read().strip()
+        return f"exit status {self._proc.returncode}" + (f": {text}" if text else "")
+
+
+def _word(name: str) -> str:
+    """A scene name as one word of the link (SimTwo IDs have no spaces)."""
+    if not name or any(c.isspace() for c in name):
+        raise PascalError(f"the name {name!r} cannot be passed to the script host")
+    return name
+
+
+def _unhex(text: str) -> bytes:
+    return b"" if text == "-" else bytes.fromhex(text)

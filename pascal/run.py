@@ -1,0 +1,180 @@
+"""A SimTwo script driving the Python sim: the host runs Control once per script period, the
+sim applies the references it set and steps the physics for that period.
+
+The trajectory is recorded as `bridge.sim`'s is (true, estimated, filtered, odometry) from what
+the Python side sees: the true pose and encoder counts from the sim, and the estimate and
+filtered pose from the bridge's replies the script read, each matched by ``seq`` to the period
+whose query it answers. A period whose query got no filtered pose has the last one moved by the
+encoder counts (what the route script steers by).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from bridge.drive import Sample, Trajectory
+from bridge.protocol import decode_udp_reply, parse_udp
+from bridge.route import Route
+from bridge.sim import Sim
+from bridge.simtwo_api import SimTwoAPI
+from bridge.textproto import ProtocolError
+from estimator.estimate import Estimate
+from pascal.lockstep import AxisState, Host, Outcome, RobotState
+from scenes import Pose2D
+
+AT_REST = 0.05  # rad/s: wheel speeds below this count as standing still
+
+
+@dataclass
+class ScriptRun:
+    """A script's run: its trajectory, its WriteLn lines (sim time s, text), the exception
+    that stopped it, and counts of its queries to the bridge."""
+
+    trajectory: Trajectory
+    log: list[tuple[float, str]] = field(default_factory=list)
+    error: str | None = None
+    queries: int = 0
+    answered: int = 0  # queries answered with an estimate (the script read the reply)
+    waited_in_vain: int = 0  # replies the host waited for and did not get
+    wall_s: float = 0.0
+
+    @property
+    def periods(self) -> int:
+        return len(self.trajectory.samples)
+
+
+def robot_states(sim: Sim) -> list[RobotState]:
+    """Every robot's state now, as the script's Get* functions report it."""
+    api, out = sim.api, []
+    for r, robot in enumerate(sim.scene.robots):
+        axes = tuple(AxisState(api.GetAxisPos(r, i), api.GetAxisSpeed(r, i), api.GetAxisOdo(r, i),
+                               api.GetAxisI(r, i), api.GetAxisU(r, i))
+                     for i in range(len(robot.axes)))  # fmt: skip
+        out.append(RobotState(sim.physics.robot_pose(r), sim.physics.robot_velocity(r), axes))
+    return out
+
+
+def apply(api: SimTwoAPI, outcome: Outcome) -> None:
+    """The references a Control call set, for the coming period."""
+    for (r, i), volts in outcome.volts.items():
+        api.SetAxisVoltageRef(r, i, volts)
+    for (r, i), torque in outcome.torques.items():
+        api.SetAxisTorqueRef(r, i, torque)
+    for r, x, y, z, theta in outcome.moves:
+        api.SetRobotPos(r, x, y, z, theta)
+
+
+def run_script(
+    sim: Sim,
+    host: Host,
+    *,
+    seconds: float,
+    route: Route | None = None,
+    bridge_port: int | None = None,
+    margin: float = 0.02,
+    progress: Callable[[float], None] | None = None,
+    echo: Callable[[float, str], None] | None = None,
+) -> ScriptRun:
+    """Run the script for at most `seconds` of simulated time; `progress(t)` after each period
+    and `echo(t, line)` for each WriteLn line (t: simulated s).
+
+    With a `route`, its waypoints count as reached when the true position comes within their
+    tolerance plus `margin` (m), in order, and the run ends once all are reached and the robot
+    has stood still for the last stop plus 0.5 s. Queries are the datagrams sent to
+    `bridge_port` (any port when None) that parse as pose requests.
+    """
+    robot = sim.robot
+    odometry = sim.odometry()
+    route = route or Route("script", ())
+    run = ScriptRun(Trajectory(route))
+    started = time.perf_counter()
+    times, trues, counts, dead = [], [], [], []
+    estimates: dict[int, Estimate] = {}  # sample index → the estimate answering its query
+    filtered: dict[int, Pose2D] = {}
+    sent_at: dict[int, int] = {}  # seq → the sample whose call sent it
+    reached: list[float] = []
+    waypoints: list[int] = []
+    rest = 0.0
+    outcome: list[Outcome] = []
+
+    def controller(api: SimTwoAPI) -> None:
+        result = host.control(robot_states(sim))
+        apply(api, result)
+        outcome.append(result)
+
+    pose = sim.pose()
+    end = sim.calls + round(seconds / sim.period)
+    while sim.calls < end:
+        k = len(times)
+        t, true = sim.time, sim.pose()
+        sim.step(controller)
+        result = outcome.pop()
+        left, right = sim.api.GetAxisOdo(robot, 0), sim.api.GetAxisOdo(robot, 1)
+        pose = odometry.move(pose, left, right)
+        times.append(t)
+        trues.append(true)
+        counts.append((left, right))
+        dead.append(pose)
+        for line in result.log:
+            run.log.append((t, line))
+            if echo is not None:
+                echo(t, line)
+        run.waited_in_vain += result.missing
+        _match_replies(result, sent_at, estimates, filtered, run)
+        for _, port, data in result.sent:
+            if bridge_port is None or port == bridge_port:
+                try:
+                    sent_at[parse_udp(data).seq] = k
+                    run.queries += 1
+                except ProtocolError:
+                    pass
+        i = len(reached)
+        if i < len(route.waypoints):
+            wp = route.waypoints[i]
+            if math.hypot(true.x - wp.x, true.y - wp.y) <= wp.tolerance + margin:
+                reached.append(t)
+        waypoints.append(len(reached))
+        still = all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST for a in (0, 1))
+        rest = rest + sim.period if still else 0.0
+        if progress is not None:
+            progress(t)
+        if result.error is not None:
+            run.error = result.error
+            break
+        done = route.waypoints and len(reached) == len(route.waypoints)
+        if done and rest >= route.waypoints[-1].stop + 0.5:
+            break
+    run.wall_s = time.perf_counter() - started
+    # The filtered pose of each period: the bridge's, else the last one moved by the counts.
+    steer = None
+    for k, t in enumerate(times):
+        if k in filtered:
+            steer = filtered[k]
+        elif steer is not None:
+            steer = odometry.move(steer, *counts[k])
+        run.trajectory.samples.append(Sample(t, trues[k], estimates.get(k),
+                                             steer or dead[k], dead[k], waypoints[k]))  # fmt: skip
+    run.trajectory.reached = reached
+    run.trajectory.accepted = len(estimates)
+    run.trajectory.rejected = run.queries - len(estimates)
+    return run
+
+
+def _match_replies(result: Outcome, sent_at: dict[int, int], estimates: dict[int, Estimate],
+                   filtered: dict[int, Pose2D], run: ScriptRun) -> None:  # fmt: skip
+    """Replies the script read in this call, filed under the period whose query they answer."""
+    for data in result.received:
+        try:
+            reply = decode_udp_reply(data)
+        except ProtocolError:
+            continue
+        k = sent_at.pop(reply.seq, None) if reply.seq is not None else None
+        if k is None or not reply.ok:
+            continue
+        run.answered += 1
+        estimates[k] = Estimate(reply.x, reply.y, reply.theta, reply.markers, not reply.valid)
+        if reply.filtered is not None:
+            filtered[k] = reply.filtered
