@@ -16,6 +16,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from pascal.funclist import declared_names
+
 HOST_DIR = Path(__file__).resolve().parent / "host"
 SCRIPTS_DIR = Path(__file__).resolve().parent / "scripts"
 SHIPPED = {"route": SCRIPTS_DIR / "route.pas", "query": SCRIPTS_DIR / "query.pas"}
@@ -90,8 +92,11 @@ def compile_script(script: str | os.PathLike, cache: Path | None = None) -> Path
         (work / _INCLUDED).write_bytes(source)
         # -ve: errors only (a script's unused-variable notes are not ours to print);
         # -Cr: range checks, as PascalScript checks array bounds at run time.
-        run = subprocess.run([fpc, "-O2", "-Cr", "-ve", f"-FE{work}", "host.pas"], cwd=work,
-                             capture_output=True, text=True)  # fmt: skip
+        flags = ["-O2", "-Cr", "-ve", f"-FE{work}"]
+        if "initialize" in declared_names(source.decode("latin-1")):
+            flags.append("-dSCRIPT_HAS_INITIALIZE")
+        run = subprocess.run([fpc, *flags, "host.pas"], cwd=work, capture_output=True,
+                             text=True)  # fmt: skip
         if run.returncode != 0 or not (work / "host").is_file():
             raise PascalError(_explain(script, run.stdout + run.stderr))
         folder.mkdir(exist_ok=True)

@@ -94,14 +94,7 @@ def _run(args: argparse.Namespace) -> int:
         route_file = scene.folder / ROUTES / "tour.toml"
     route = load_route(route_file) if route_file is not None else None
     constants = dict(scene.constants)
-    for item in args.const:
-        name, sep, value = item.partition("=")
-        try:
-            constants[name.strip().upper()] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not name.strip():
-            raise ValueError(f"--const {item!r}: use NAME=NUMBER")
+    constants.update(_constant(item) for item in args.const)
     binary = compile_script(args.script)
     script = SHIPPED.get(args.script, Path(args.script))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -144,6 +137,18 @@ def _run(args: argparse.Namespace) -> int:
         print(f"simtwo-bridge: error: {script}: the script stopped: {run.error}", file=sys.stderr)
         return 1
     return 0 if run.trajectory.complete else 1
+
+
+def _constant(item: str) -> tuple[str, float]:
+    """NAME=NUMBER of --const, the name upper-cased as SimTwo's parser keeps it."""
+    name, _, value = item.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = None
+    if not name.strip() or number is None:
+        raise ValueError(f"--const {item!r}: use NAME=NUMBER")
+    return name.strip().upper(), number
 
 
 def _compile(args: argparse.Namespace) -> int:

@@ -47,11 +47,12 @@ def read_funclist(path: str | Path) -> frozenset[str]:
 
 def _tokens(source: str) -> list[tuple[str, str, int]]:
     """(kind, text, line) of every token but comments and strings' contents."""
-    out, line = [], 1
+    out, line, at = [], 1, 0
     for m in _TOKEN.finditer(source):
+        line += source.count("\n", at, m.start())
+        at = m.start()
         if m.lastgroup != "comment":
             out.append((m.lastgroup, m.group(), line))
-        line += m.group().count("\n")
     return out
 
 

@@ -154,7 +154,8 @@ class Host:
                 self._proc.kill()
                 self._proc.wait()
         self._reader.join(timeout=5)
-        self._proc.stderr.close()
+        for pipe in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
+            pipe.close()
 
     def __enter__(self) -> Host:
         return self
