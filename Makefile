@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT := out
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test fpc lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,7 +20,21 @@ demo: $(STAMP)
 	$(BIN)/simtwo-bridge render --out $(OUT)/start.png
 	$(BIN)/simtwo-bridge demo --out $(OUT)/demo
 
-test: $(STAMP)
+# The Pascal tests need Free Pascal (Debian's packages); installed here where that is allowed
+# (root or password-less sudo), else those tests skip, saying so.
+FPC_PACKAGES := fp-compiler fp-units-base fp-units-fcl
+fpc:
+	@command -v fpc >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO="sudo -n"; \
+	  else SUDO=no; fi; \
+	  if [ "$$SUDO" != no ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Free Pascal ($(FPC_PACKAGES))"; \
+	    $$SUDO apt-get install -y -q $(FPC_PACKAGES) >/dev/null 2>&1 || \
+	    { $$SUDO apt-get update -q >/dev/null && $$SUDO apt-get install -y -q $(FPC_PACKAGES) >/dev/null; }; \
+	  else echo "Free Pascal (fpc) is not installed and cannot be installed here: the Pascal" \
+	    "tests will skip. Install $(FPC_PACKAGES), or fpc from https://www.freepascal.org"; fi; }
+
+test: $(STAMP) fpc
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest

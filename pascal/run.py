@@ -46,6 +46,26 @@ class ScriptRun:
         return len(self.trajectory.samples)
 
 
+@dataclass
+class Visits:
+    """A route's waypoints reached by the true position, in order: within each waypoint's
+    tolerance plus `margin` (m). `reached` holds the times (s)."""
+
+    route: Route
+    margin: float = 0.02
+    reached: list[float] = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        return len(self.reached) == len(self.route.waypoints)
+
+    def update(self, t: float, true: Pose2D) -> None:
+        if not self.complete:
+            wp = self.route.waypoints[len(self.reached)]
+            if math.hypot(true.x - wp.x, true.y - wp.y) <= wp.tolerance + self.margin:
+                self.reached.append(t)
+
+
 def robot_states(sim: Sim) -> list[RobotState]:
     """Every robot's state now, as the script's Get* functions report it."""
     api, out = sim.api, []
@@ -95,7 +115,7 @@ def run_script(
     estimates: dict[int, Estimate] = {}  # sample index → the estimate answering its query
     filtered: dict[int, Pose2D] = {}
     sent_at: dict[int, int] = {}  # seq → the sample whose call sent it
-    reached: list[float] = []
+    visits = Visits(route, margin)
     waypoints: list[int] = []
     rest = 0.0
     outcome: list[Outcome] = []
@@ -131,12 +151,8 @@ def run_script(
                     run.queries += 1
                 except ProtocolError:
                     pass
-        i = len(reached)
-        if i < len(route.waypoints):
-            wp = route.waypoints[i]
-            if math.hypot(true.x - wp.x, true.y - wp.y) <= wp.tolerance + margin:
-                reached.append(t)
-        waypoints.append(len(reached))
+        visits.update(t, true)
+        waypoints.append(len(visits.reached))
         still = all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST for a in (0, 1))
         rest = rest + sim.period if still else 0.0
         if progress is not None:
@@ -144,8 +160,7 @@ def run_script(
         if result.error is not None:
             run.error = result.error
             break
-        done = route.waypoints and len(reached) == len(route.waypoints)
-        if done and rest >= route.waypoints[-1].stop + 0.5:
+        if route.waypoints and visits.complete and rest >= route.waypoints[-1].stop + 0.5:
             break
     run.wall_s = time.perf_counter() - started
     # The filtered pose of each period: the bridge's, else the last one moved by the counts.
@@ -157,7 +172,7 @@ def run_script(
             steer = odometry.move(steer, *counts[k])
         run.trajectory.samples.append(Sample(t, trues[k], estimates.get(k),
                                              steer or dead[k], dead[k], waypoints[k]))  # fmt: skip
-    run.trajectory.reached = reached
+    run.trajectory.reached = visits.reached
     run.trajectory.accepted = len(estimates)
     run.trajectory.rejected = run.queries - len(estimates)
     return run
