@@ -8,16 +8,21 @@ voltages (physics and control loop only), then rendering the camera every contro
 224×168 and at SimTwo's 640×480, then estimating the pose from each frame (render +
 onnxruntime). Routes: each file in the scene's routes/ driven with the model (default: the
 shipped one) through the pose filter; position and heading errors of odometry alone, the raw
-valid estimates and the filter against the true pose. Prints Markdown tables.
+valid estimates and the filter against the true pose. --attitude: along the tour, the sim
+camera's attitude and the raw estimates from it against a level render at the same 2-D pose.
+Prints Markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import math
 import platform
 import time
 from pathlib import Path
+
+import numpy as np
 
 import scenes
 from bridge.drive import drive_route, errors, local_source
@@ -26,6 +31,7 @@ from bridge.route import load_route
 from bridge.sim import Sim
 from bridge.sim_cli import ROUTES, error_cells
 from estimator.inference import BUNDLED_MODEL, PoseEstimator
+from scenes.transforms import rotation
 
 
 def _rtf(scene, size, seconds: float, per_period=None) -> float:
@@ -43,14 +49,58 @@ def _rtf(scene, size, seconds: float, per_period=None) -> float:
         return sim.time / (time.perf_counter() - t0)
 
 
+def _attitude(scene, estimator, noise) -> None:
+    """Along the tour: the sim camera's attitude against the nominal one, and the raw
+    estimates from the sim's camera against those from a level render at the same 2-D pose
+    (what training images and the bridge's co-simulated render show)."""
+    route = load_route(scene.folder / ROUTES / "tour.toml")
+    w, h = estimator.input_size
+    rows = []
+    with scenes.World(scene, width=w, height=h) as mirror, Sim(scene, image_size=(w, h)) as sim:
+
+        def source(sim: Sim):
+            cam = sim.world.camera_pose()
+            pose = sim.pose()
+            mine, level = estimator.predict(sim.camera()), estimator.predict(mirror.render(pose))
+            rows.append((pose, cam, mine, level))
+            return mine
+
+        drive_route(sim, route, source, seconds=300, noise=noise)
+        mirror.set_robot_pose(mirror.camera_robot, rows[0][0])
+        nominal = mirror.camera_pose()
+
+    def elevation(cam) -> float:
+        return math.degrees(math.asin(rotation(cam)[2, 2]))  # the optical axis is the camera's +z
+
+    up = np.array([elevation(c) for _, c, _, _ in rows])
+    z = np.array([c.position[2] for _, c, _, _ in rows])
+    print(f"\nCamera along the tour ({len(rows)} periods): optical axis elevation "
+          f"{up.mean():.2f}° (σ {up.std():.2f}°, nominal {elevation(nominal):.2f}°), height "
+          f"{z.mean() * 1e3:.1f} mm (nominal {nominal.position[2] * 1e3:.1f} mm)\n")  # fmt: skip
+    print("| image | valid estimates | position error mean / p95 [mm] | heading error mean [°] |")
+    print("|---|--:|--:|--:|")
+    for i, label in ((2, "the sim's camera"), (3, "level render at the same 2-D pose")):
+        ok = [(p, r[i]) for r in rows for p in [r[0]] if not r[i].ambiguous]
+        pos = np.array([math.hypot(e.x - p.x, e.y - p.y) for p, e in ok]) * 1e3
+        head = [abs(math.degrees(math.remainder(e.theta - p.theta, math.tau))) for p, e in ok]
+        print(f"| {label} | {len(ok)} | {pos.mean():.1f} / {np.percentile(pos, 95):.1f} | "
+              f"{np.mean(head):.2f} |")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, default=BUNDLED_MODEL)
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated s per RTF row")
+    ap.add_argument("--attitude", action="store_true",
+                    help="only: the sim camera against a level render on the tour")  # fmt: skip
     args = ap.parse_args()
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
     size = estimator.input_size
+    if args.attitude:
+        print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}")
+        _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
+        return
     print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}\n")
     print("| loop | real-time factor |\n|---|--:|")
     rows = [
