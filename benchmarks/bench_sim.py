@@ -9,7 +9,8 @@ voltages (physics and control loop only), then rendering the camera every contro
 onnxruntime). Routes: each file in the scene's routes/ driven with the model (default: the
 shipped one) through the pose filter; position and heading errors of odometry alone, the raw
 valid estimates and the filter against the true pose. --attitude: along the tour, the sim
-camera's attitude and the raw estimates from it against a level render at the same 2-D pose.
+camera's attitude, and the raw estimates from it against renders at the same 2-D poses with
+the robot as placed and at rest.
 Prints Markdown tables.
 """
 
@@ -50,37 +51,47 @@ def _rtf(scene, size, seconds: float, per_period=None) -> float:
 
 
 def _attitude(scene, estimator, noise) -> None:
-    """Along the tour: the sim camera's attitude against the nominal one, and the raw
-    estimates from the sim's camera against those from a level render at the same 2-D pose
-    (what training images and the bridge's co-simulated render show)."""
+    """Along the tour: the sim camera's attitude against the robot's placed and resting ones,
+    and the raw estimates from the sim's camera against those from renders at the same 2-D
+    pose with the robot as placed and at rest (`scenes.World`'s attitudes)."""
     route = load_route(scene.folder / ROUTES / "tour.toml")
     w, h = estimator.input_size
     rows = []
-    with scenes.World(scene, width=w, height=h) as mirror, Sim(scene, image_size=(w, h)) as sim:
+    placed = scenes.World(scene, width=w, height=h, attitude="placed")
+    rest = scenes.World(scene, width=w, height=h, attitude="rest")
+    try:
+        with Sim(scene, image_size=(w, h)) as sim:
 
-        def source(sim: Sim):
-            cam = sim.world.camera_pose()
-            pose = sim.pose()
-            mine, level = estimator.predict(sim.camera()), estimator.predict(mirror.render(pose))
-            rows.append((pose, cam, mine, level))
-            return mine
+            def source(sim: Sim):
+                pose = sim.pose()
+                images = (sim.camera(), rest.render(pose), placed.render(pose))
+                rows.append((pose, sim.world.camera_pose(), *map(estimator.predict, images)))
+                return rows[-1][2]
 
-        drive_route(sim, route, source, seconds=300, noise=noise)
-        mirror.set_robot_pose(mirror.camera_robot, rows[0][0])
-        nominal = mirror.camera_pose()
+            drive_route(sim, route, source, seconds=300, noise=noise)
+        nominal = {
+            name: world.camera_pose() for name, world in (("placed", placed), ("rest", rest))
+        }
+    finally:
+        placed.close()
+        rest.close()
 
     def elevation(cam) -> float:
         return math.degrees(math.asin(rotation(cam)[2, 2]))  # the optical axis is the camera's +z
 
-    up = np.array([elevation(c) for _, c, _, _ in rows])
-    z = np.array([c.position[2] for _, c, _, _ in rows])
+    up = np.array([elevation(c) for _, c, *_ in rows])
+    z = np.array([c.position[2] for _, c, *_ in rows])
     print(f"\nCamera along the tour ({len(rows)} periods): optical axis elevation "
-          f"{up.mean():.2f}° (σ {up.std():.2f}°, nominal {elevation(nominal):.2f}°), height "
-          f"{z.mean() * 1e3:.1f} mm (nominal {nominal.position[2] * 1e3:.1f} mm)\n")  # fmt: skip
+          f"{up.mean():.2f}° (σ {up.std():.2f}°; placed {elevation(nominal['placed']):.2f}°, at "
+          f"rest {elevation(nominal['rest']):.2f}°), height {z.mean() * 1e3:.1f} mm (placed "
+          f"{nominal['placed'].position[2] * 1e3:.1f}, at rest "
+          f"{nominal['rest'].position[2] * 1e3:.1f} mm)\n")  # fmt: skip
+    print(f"Model: trained on renders with the robot {estimator.attitude}.\n")
     print("| image | valid estimates | position error mean / p95 [mm] | heading error mean [°] |")
     print("|---|--:|--:|--:|")
-    for i, label in ((2, "the sim's camera"), (3, "level render at the same 2-D pose")):
-        ok = [(p, r[i]) for r in rows for p in [r[0]] if not r[i].ambiguous]
+    labels = ("the sim's camera", "render, robot at rest", "render, robot as placed")
+    for i, label in enumerate(labels, 2):
+        ok = [(r[0], r[i]) for r in rows if not r[i].ambiguous]
         pos = np.array([math.hypot(e.x - p.x, e.y - p.y) for p, e in ok]) * 1e3
         head = [abs(math.degrees(math.remainder(e.theta - p.theta, math.tau))) for p, e in ok]
         print(f"| {label} | {len(ok)} | {pos.mean():.1f} / {np.percentile(pos, 95):.1f} | "

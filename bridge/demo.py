@@ -58,11 +58,12 @@ def _demo(args: argparse.Namespace) -> int:
           f"{estimator.input_size[0]}×{estimator.input_size[1]}, trained on "
           f"{trained.get('images_used', '?')} images of the whole field)\n")  # fmt: skip
 
-    heldout = out / f"offgrid-{args.poses}"  # kept: a second run reuses the images
+    # kept: a second run reuses the images
+    heldout = out / f"offgrid-{args.poses}-{estimator.attitude}"
     space = free_space(scene, scene.camera.robot)
     spec = make_spec(space, random=args.poses, seed=1)
     collect(scenes.BUNDLED_SCENE, heldout, spec, size=estimator.input_size,
-            progress=not args.quiet)  # fmt: skip
+            attitude=estimator.attitude, progress=not args.quiet)  # fmt: skip
     evals, _ = evaluate(BUNDLED_MODEL, [heldout], out / "eval", progress=not args.quiet)
     print(f"2. the paper's metrics on {len(evals[0].files)} off-grid poses rendered now "
           f"(report: {out / 'eval' / 'report.md'})")  # fmt: skip

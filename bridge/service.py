@@ -46,7 +46,9 @@ class PoseService:
         self.scene = scene
         self.camera = camera
         width, height = estimator.input_size
-        self.world = scenes.World(scene, width=width, height=height, renderer=renderer)
+        self.world = scenes.World(
+            scene, width=width, height=height, renderer=renderer, attitude=estimator.attitude
+        )  # as in the training renders
         # One pose filter per client that sends odometry; the oldest is dropped past the cap.
         self._filters: OrderedDict[Hashable, PoseFilter] = OrderedDict()
         self._filters_lock = threading.Lock()

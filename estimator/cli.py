@@ -47,6 +47,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--keep-ambiguous", action="store_true",
                    help="keep images without a decodable marker in the training set")  # fmt: skip
     c.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    c.add_argument("--attitude", choices=("rest", "placed"), default="rest",
+                   help="the robot as it rests on the floor, as SimTwo's running physics "
+                   "holds it (default), or as its scene file places it")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=_collect)
 
@@ -261,6 +264,7 @@ def _collect(args: argparse.Namespace) -> int:
             workers=args.workers,
             keep_ambiguous=args.keep_ambiguous,
             renderer=args.renderer,
+            attitude=args.attitude,
             progress=not args.quiet,
         )
     )

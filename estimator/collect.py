@@ -55,7 +55,7 @@ from scenes.markers import decoded_ids
 _CHUNK = 16
 _LOCK = ".lock"
 # Fields of dataset.json that must match for a rerun to resume the same collection.
-_IDENTITY = ("scene", "sampling", "image", "renderer")
+_IDENTITY = ("scene", "sampling", "image", "renderer", "attitude")
 
 
 @dataclass(frozen=True)
@@ -80,13 +80,15 @@ def collect(
     workers: int | None = None,
     keep_ambiguous: bool = False,
     renderer: str = "tiny",
+    attitude: str = "rest",
     progress: bool = True,
 ) -> CollectResult:
     """Collect (or resume collecting) the dataset of `spec` into `out`.
 
     size: stored image (width, height) in pixels; workers: processes (default: the CPUs
-    this process may use). Raises DatasetError when `out` holds another collection or cannot
-    be written.
+    this process may use); attitude: the robot as it rests on the floor ("rest", what
+    SimTwo's running physics shows) or as its file places it ("placed"; `scenes.World`).
+    Raises DatasetError when `out` holds another collection or cannot be written.
     """
     start = time.perf_counter()
     scene = scenes.load(scene_path, markers=False)  # the workers find the markers
@@ -100,8 +102,10 @@ def collect(
         raise DatasetError(f"region {spec.region}: no spot there is free for the robot")
     folder = _prepare(Path(out))
     info = _info(scene, spec, size, renderer, space.radius, keep_ambiguous, len(jobs))
+    info["attitude"] = attitude
     with _locked(folder):
-        return _collect(folder, info, jobs, spec, size, renderer, workers, progress, start)
+        return _collect(folder, info, jobs, spec, size, (renderer, attitude), workers,
+                        progress, start)  # fmt: skip
 
 
 def _collect(
@@ -110,7 +114,7 @@ def _collect(
     jobs: list[PoseJob],
     spec: SamplingSpec,
     size: tuple[int, int],
-    renderer: str,
+    look: tuple[str, str],
     workers: int | None,
     progress: bool,
     start: float,
@@ -125,7 +129,7 @@ def _collect(
     try:
         with _terminate_on_sigterm():
             scene_path = info["scene"]["path"]
-            for row, step in _run(todo, scene_path, folder, size, renderer, workers):
+            for row, step in _run(todo, scene_path, folder, size, look, workers):
                 last = time.perf_counter()
                 first = first or last
                 appender.append(row)
@@ -217,6 +221,8 @@ def _info(
 def _identity(info: dict[str, Any], key: str) -> Any:
     # The scene is the same scene wherever its folder is: compare its content only.
     value = info.get(key)
+    if key == "attitude" and value is None:
+        return "placed"  # datasets from before the attitude was recorded
     return value.get("content_hash") if key == "scene" and isinstance(value, dict) else value
 
 
@@ -291,12 +297,15 @@ def _terminate_on_sigterm() -> Iterator[None]:
 _STATE: dict[str, Any] = {}
 
 
-def _worker_init(scene_path: str, folder: str, size: tuple[int, int], renderer: str) -> None:
+def _worker_init(scene_path: str, folder: str, size: tuple[int, int],
+                 look: tuple[str, str]) -> None:  # fmt: skip
     if multiprocessing.parent_process() is not None:
         # One process per core already: OpenCV's own threads would only contend.
         cv2.setNumThreads(1)
     scene = scenes.load(scene_path)
-    world = scenes.World(scene, width=size[0], height=size[1], renderer=renderer)
+    renderer, attitude = look
+    world = scenes.World(scene, width=size[0], height=size[1], renderer=renderer,
+                         attitude=attitude)  # fmt: skip
     _STATE.update(
         world=world,
         judge=AmbiguityJudge(world, scene),
@@ -329,13 +338,13 @@ def _run(
     scene_path: str,
     folder: Path,
     size: tuple[int, int],
-    renderer: str,
+    look: tuple[str, str],
     workers: int | None,
 ) -> Iterable[tuple[Row, str]]:
     if not jobs:
         return
     workers = max(1, min(workers or usable_cpus(), len(jobs)))
-    init_args = (scene_path, str(folder), size, renderer)
+    init_args = (scene_path, str(folder), size, look)
     if workers == 1:
         _worker_init(*init_args)
         try:

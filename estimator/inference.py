@@ -38,6 +38,9 @@ class PoseEstimator:
         self.model = loaded.model
         self.info = loaded.info
         self.input_size = loaded.input_size
+        # How the robot stood in the training renders ("rest" or "placed", `scenes.World`):
+        # renders made for this model must match.
+        self.attitude = loaded.info.get("dataset", {}).get("attitude", "placed")
         self.runtime = runtime
         self._detector = aruco_detector()
         self._session = None

@@ -108,6 +108,7 @@ def _dataset_info(result: TrainResult) -> dict:
         "scene_hash": ds.info.get("scene", {}).get("content_hash"),
         "image": ds.info.get("image"),
         "camera": ds.info.get("camera"),
+        "attitude": ds.info.get("attitude", "placed"),  # how the robot stood in the renders
         "images_used": len(result.files),
         "keep_ambiguous": result.config.keep_ambiguous,
     }

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
+import math
 import tempfile
 from collections import deque
 from dataclasses import dataclass
@@ -23,11 +24,15 @@ from scenes.camera import CameraModel, view_matrix
 from scenes.model import Joint, Look, Pose2D, Pose3D, Robot, Scene, Shape, Solid, Texture
 from scenes.placement import poses_at, start_pose
 from scenes.textures import read_texture, texture_coords
-from scenes.transforms import compose, pose_from, rotation
+from scenes.transforms import compose, pose_from, rot_z, rotation
 
 log = logging.getLogger(__name__)
 
 Renderer = Literal["tiny", "egl"]
+# How set_robot_pose holds a robot: as its scene file places it, or as it rests on the floor.
+Attitude = Literal["placed", "rest"]
+ATTITUDES = ("placed", "rest")
+_SETTLE_S = 1.0  # s of physics for a robot to come to rest (`World.rest_offset`)
 _SKY_RGB = np.array([0.45, 0.6, 0.9]) * 255  # GLEarthSkyDome's sky colour (spec §3.4)
 _AMBIENT = 0.21  # GLScene: global 0.3·0.2 + light 0.753·0.2 on the default material
 _JOINTS = {
@@ -65,7 +70,8 @@ class World:
     """A PyBullet DIRECT client holding one scene: static obstacles, robots, things, tracks.
 
     Use as a context manager, or call `close()`. Renders are deterministic: the same pose
-    gives the same pixels.
+    gives the same pixels. `attitude` says how `set_robot_pose` holds a robot: "placed" as
+    its scene file places it, "rest" as it rests on the floor (`rest_offset`).
     """
 
     def __init__(
@@ -76,9 +82,13 @@ class World:
         height: int = 480,
         renderer: Renderer = "tiny",
         shadows: bool = False,
+        attitude: Attitude = "placed",
     ) -> None:
         if renderer not in ("tiny", "egl"):
             raise ValueError(f"unknown renderer {renderer!r}; choose 'tiny' or 'egl'")
+        if attitude not in ATTITUDES:
+            raise ValueError(f"unknown attitude {attitude!r}; choose one of {ATTITUDES}")
+        self.attitude = attitude
         if scene.camera is None:
             log.info("scene %s has no robot camera; render() needs one", scene.folder)
         self.scene = scene
@@ -95,6 +105,7 @@ class World:
         self._com: dict[int, Pose3D] = {}
         self._static_bodies: list[int] = []
         self._joint_links: dict[tuple[int, str], tuple[int, int]] = {}  # → (body, link)
+        self._rest: dict[int, Pose3D] = {}
         self.client = pb.connect(pb.DIRECT)
         self._plugin: int | None = None
         try:
@@ -196,9 +207,65 @@ class World:
     def set_robot_pose(self, robot: int, pose: Pose2D) -> None:
         """Place robot `robot` with its main body at `pose` (m, rad, world frame).
 
-        The robot keeps its height; joints keep their angles. See `scenes.placement`.
+        Joints keep their angles; GetRobotPos2D reports exactly `pose`. With the world's
+        attitude "placed" the robot keeps the height and attitude of its scene file (SimTwo
+        at t = 0); with "rest" it is tilted and raised by `rest_offset`, as SimTwo's running
+        physics holds it. See `scenes.placement`.
         """
-        self.place_solids(robot, poses_at(self.scene.robots[robot], pose))
+        targets = poses_at(self.scene.robots[robot], pose)
+        rest = self.rest_offset(robot) if self.attitude == "rest" else Pose3D()
+        if rest != Pose3D():
+            main = targets[0]  # the main body is the first solid
+            tilt = compose(compose(main, rest), _inverse(main))
+            targets = [compose(tilt, t) for t in targets]
+        self.place_solids(robot, targets)
+
+    def rest_offset(self, robot: int) -> Pose3D:
+        """How robot `robot`'s main body rests on the floor relative to its placement in the
+        scene file, in the main body's frame: the roll and pitch, and the rise (m), it settles
+        to under gravity with its joints held, found once by a physics settle of 1 s at its
+        start pose. Yaw and sideways drift are left out. Pose3D() (none), with a warning, for
+        a robot that does not come to rest within 5° and 2 cm of its placement.
+
+        SimTwo places the AGV of the RobotAtFactory scenes with its wheels 1 mm inside the
+        field and its slide pad 0.5 mm inside (spec §6.6): its physics pushes it up and it
+        settles 0.5° nose-up, which its camera shows."""
+        if robot not in self._rest:
+            self._rest[robot] = self._settle(robot)
+        return self._rest[robot]
+
+    def _settle(self, robot: int) -> Pose3D:
+        model = self.scene.robots[robot]
+        main = model.main_body.name
+        saved = pb.saveState(physicsClientId=self.client)
+        try:
+            self.place_solids(robot, poses_at(model, start_pose(model)))
+            placed = self.solid_pose(robot, main)
+            pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+            dt = self.scene.environment.physics_dt
+            pb.setPhysicsEngineParameter(fixedTimeStep=dt, physicsClientId=self.client)
+            for body in self._robot_bodies[robot]:
+                for j in range(pb.getNumJoints(body, physicsClientId=self.client)):
+                    pb.setJointMotorControl2(body, j, pb.VELOCITY_CONTROL, targetVelocity=0,
+                                             force=10.0, physicsClientId=self.client)  # fmt: skip
+            for _ in range(round(_SETTLE_S / dt)):
+                pb.stepSimulation(physicsClientId=self.client)
+            rested = self.solid_pose(robot, main)
+        finally:
+            pb.setGravity(0, 0, 0, physicsClientId=self.client)
+            pb.restoreState(saved, physicsClientId=self.client)
+            pb.removeState(saved, physicsClientId=self.client)
+        rel = compose(_inverse(placed), rested)
+        r = rotation(rel)
+        yaw = math.atan2(r[1, 0], r[0, 0])
+        tilt = rot_z(-yaw) @ r  # roll and pitch only: the heading stays the placement's
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(tilt) - 1) / 2))))
+        rise = float(rel.position[2])
+        if angle > 5.0 or abs(rise) > 0.02:
+            log.warning("robot %s does not come to rest on the floor (%.1f°, %.1f mm): "
+                        "rendering it as placed", model.name, angle, rise * 1e3)  # fmt: skip
+            return Pose3D()
+        return pose_from(tilt, (0.0, 0.0, rise))
 
     def place_solids(self, robot: int, targets: list[Pose3D]) -> None:
         """Move robot `robot`'s solids to `targets` (one world pose per solid, in the robot's

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -249,6 +250,10 @@ def test_dataset_made_by_another_scene_is_refused(tmp_path: Path, small: Path, c
     # Another sampling into the same folder is refused too.
     assert main([*_cli(other, "--workers", "1")[:-2], "--rotations", "3", "--out", str(other)]) == 2
     assert "sampling differs" in capsys.readouterr().err
+    # So are renders with the robot standing otherwise.
+    assert json.loads((other / "dataset.json").read_text())["attitude"] == "rest"
+    assert main(_cli(other, "--workers", "1", "--attitude", "placed")) == 2
+    assert "attitude differs" in capsys.readouterr().err
 
 
 def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> None:

@@ -389,3 +389,25 @@ def test_corrupt_or_foreign_model_files_are_refused(
     with pytest.raises(ModelError, match=message) as e:
         load_model(bad)
     assert str(bad) in str(e.value)
+
+
+def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp_path, bundled):
+    from bridge.service import PoseService
+
+    estimator = PoseEstimator.load(model_dir)
+    assert estimator.attitude == "rest"  # `collect`'s default, recorded in model.json
+    service = PoseService(estimator, bundled)
+    try:
+        assert service.world.attitude == "rest"  # the bridge renders as the training did
+    finally:
+        service.close()
+    # A model from before the attitude was recorded was trained on robots as placed.
+    old = tmp_path / "old"
+    old.mkdir()
+    for f in model_dir.iterdir():
+        if f.is_file():
+            (old / f.name).write_bytes(f.read_bytes())
+    info = json.loads((old / "model.json").read_text())
+    del info["dataset"]["attitude"]
+    (old / "model.json").write_text(json.dumps(info))
+    assert PoseEstimator.load(old).attitude == "placed"

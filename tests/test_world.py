@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 from helpers import BAD_TEXTURES, write
 
 import scenes
-from scenes.transforms import quat_from_matrix, rot_xyz
+from scenes.transforms import heading, quat_from_matrix, rot_xyz, rotation
 from scenes.world import pb
 
 
@@ -50,3 +53,39 @@ def test_world_closes_idempotently(bundled: scenes.Scene) -> None:
     world.close()
     world.close()
     assert not pb.isConnected(client)
+
+
+def _elevation(camera) -> float:
+    """Degrees above the horizon of the camera's optical axis (its local +z)."""
+    return math.degrees(math.asin(rotation(camera)[2, 2]))
+
+
+def test_at_rest_the_agv_stands_as_the_physics_settles_it(bundled: scenes.Scene) -> None:
+    from bridge.sim import Sim
+
+    pose = scenes.Pose2D(0.1, -0.2, 0.7)
+    with scenes.World(bundled, width=64, height=48, attitude="rest") as rest, scenes.World(
+        bundled, width=64, height=48
+    ) as placed:  # fmt: skip
+        offset = rest.rest_offset(rest.camera_robot)
+        rest.render(pose)
+        placed.render(pose)
+        # The wheels start 1 mm inside the field and the slide pad 0.5 mm inside (spec §6.6):
+        # the AGV rises and tips back onto its pad.
+        assert 0.0005 < offset.position[2] < 0.0015
+        assert 0.3 < _elevation(rest.camera_pose()) - _elevation(placed.camera_pose()) < 0.8
+        main = bundled.robots[rest.camera_robot].main_body.name
+        at_rest = rest.solid_pose(rest.camera_robot, main)
+        assert at_rest.position[:2] == pytest.approx((pose.x, pose.y), abs=1e-9)
+        assert heading(at_rest) == pytest.approx(pose.theta, abs=1e-9)  # GetRobotPos2D = pose
+        with Sim(bundled, image_size=(64, 48)) as sim:
+            for _ in range(25):  # 1 s standing still
+                sim.step()
+            physical = sim.world.camera_pose()
+        assert _elevation(physical) == pytest.approx(_elevation(rest.camera_pose()), abs=0.05)
+        assert physical.position[2] == pytest.approx(rest.camera_pose().position[2], abs=2e-4)
+
+
+def test_an_unknown_attitude_is_refused(bundled: scenes.Scene) -> None:
+    with pytest.raises(ValueError, match="unknown attitude 'level'"):
+        scenes.World(bundled, attitude="level")
