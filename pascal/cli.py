@@ -46,6 +46,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
                    help="a scene constant for GetSceneConstant, over the scene's "
                    "(repeatable)")  # fmt: skip
+    r.add_argument("--camera-stream", action="store_true",
+                   help="publish the sim's camera in SimTwo's format and have the bridge read "
+                   "it (--simtwo-camera); the scripts then send no pose "
+                   "(BridgeCameraStream = 1). Frames arrive asynchronously, as SimTwo's do, so "
+                   "such runs need not repeat exactly")  # fmt: skip
     r.add_argument("--seed", type=int, default=0, help="seed of random01 and RandG")
     r.add_argument("--out", type=Path, default=Path("out/pascal"), help="output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no script output")
@@ -76,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
     import scenes
     from bridge.launch import start_server
     from bridge.route import load_route
-    from bridge.sim import Sim
+    from bridge.sim import CameraPublisher, Sim
     from bridge.sim_cli import ROUTES, summary_text, write_outputs
     from estimator.inference import BUNDLED_MODEL
     from pascal.build import SHIPPED, compile_script
@@ -98,8 +103,23 @@ def _run(args: argparse.Namespace) -> int:
     binary = compile_script(args.script)
     script = SHIPPED.get(args.script, Path(args.script))
     args.out.mkdir(parents=True, exist_ok=True)
-    server = start_server(["--model", str(model), "--scene", str(scene.folder),
-                           "--udp", "127.0.0.1:0"], args.out / "bridge.log")  # fmt: skip
+    bridge_args = ["--model", str(model), "--scene", str(scene.folder), "--udp", "127.0.0.1:0"]
+    publisher, size, before = None, (64, 48), None  # co-simulation: the bridge renders
+    if args.camera_stream:
+        publisher = CameraPublisher("tcp://127.0.0.1:*")
+        bridge_args += ["--simtwo-camera", publisher.endpoint]
+        constants.setdefault("BRIDGECAMERASTREAM", 1.0)
+        size = (640, 480)
+
+        def before(sim) -> None:
+            publisher.publish(sim.camera())
+
+    try:
+        server = start_server(bridge_args, args.out / "bridge.log")
+    except BaseException:
+        if publisher is not None:
+            publisher.close()
+        raise
     constants.setdefault("BRIDGEPORT", float(server.udp[1]))
     bar = tqdm(total=round(args.seconds, 1), unit="sim s", disable=args.quiet, file=sys.stderr)
 
@@ -108,7 +128,7 @@ def _run(args: argparse.Namespace) -> int:
             tqdm.write(f"[{t:7.2f} s] {line}", file=sys.stdout)
 
     try:
-        with Sim(scene, image_size=(64, 48)) as sim, Host(
+        with Sim(scene, image_size=size) as sim, Host(
             binary, scene, period=sim.period, dt=sim.physics.dt, constants=constants,
             udp=("127.0.0.1", args.script_port), udp_wait=args.udp_wait_ms / 1000,
             seed=args.seed,
@@ -116,10 +136,12 @@ def _run(args: argparse.Namespace) -> int:
             run = run_script(sim, host, seconds=args.seconds, route=route,
                              bridge_port=int(constants["BRIDGEPORT"]),
                              progress=lambda t: bar.update(round(t, 1) - bar.n),
-                             echo=echo)  # fmt: skip
+                             echo=echo, before=before)  # fmt: skip
     finally:
         bar.close()
         server.stop()
+        if publisher is not None:
+            publisher.close()
     rate = run.periods / run.wall_s if run.wall_s else 0.0
     facts = (f"Script: {script.name}; {run.periods} Control calls at {rate:.1f} per second; "
              f"queries to the bridge: {run.queries}, answered with an estimate: "

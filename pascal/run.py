@@ -97,9 +97,11 @@ def run_script(
     margin: float = 0.02,
     progress: Callable[[float], None] | None = None,
     echo: Callable[[float, str], None] | None = None,
+    before: Callable[[Sim], None] | None = None,
 ) -> ScriptRun:
     """Run the script for at most `seconds` of simulated time; `progress(t)` after each period
-    and `echo(t, line)` for each WriteLn line (t: simulated s).
+    and `echo(t, line)` for each WriteLn line (t: simulated s); `before(sim)` before each
+    Control call (to publish the camera frame the call's state shows).
 
     With a `route`, its waypoints count as reached when the true position comes within their
     tolerance plus `margin` (m), in order, and the run ends once all are reached and the robot
@@ -130,6 +132,8 @@ def run_script(
     while sim.calls < end:
         k = len(times)
         t, true = sim.time, sim.pose()
+        if before is not None:
+            before(sim)
         sim.step(controller)
         result = outcome.pop()
         left, right = sim.api.GetAxisOdo(robot, 0), sim.api.GetAxisOdo(robot, 1)

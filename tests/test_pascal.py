@@ -292,3 +292,18 @@ def test_the_route_script_reaches_every_waypoint(cache, tmp_path, monkeypatch) -
     assert summary["errors"]["filter"]["pos_mean"] < 0.03
     for name in ("trajectory.csv", "paths.png", "summary.md"):
         assert (out / name).stat().st_size > 0
+
+
+def test_the_query_script_reads_simtwos_camera_stream(cache, tmp_path, monkeypatch) -> None:
+    # The sim publishes its camera in SimTwo's format, the bridge estimates from that stream,
+    # and the script sends no pose (BridgeCameraStream = 1).
+    monkeypatch.setenv("SIMTWO_BRIDGE_CACHE", str(cache.parent / "cli-cache"))
+    out = tmp_path / "stream"
+    assert main(["pascal", "run", "query", "--camera-stream", "--seconds", "1.2",
+                 "--script-port", "0", "--out", str(out), "--quiet"]) == 0  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["queries"] == 30
+    assert summary["answered"] >= 25  # the first frames may come before the bridge subscribed
+    assert summary["errors"]["estimates"]["pos_mean"] < 0.05
+    sent = (out / "script.log").read_text()
+    assert "estimate (" in sent and "markers" in sent
