@@ -70,8 +70,10 @@ def test_collects_every_spot_and_heading(small: Path) -> None:
 
 
 def test_labels_round_trip(small: Path, bundled: scenes.Scene) -> None:
-    rows = open_dataset(small).rows
-    with scenes.World(bundled, width=SIZE[0], height=SIZE[1]) as world:
+    ds = open_dataset(small)
+    rows = ds.rows
+    assert ds.info["attitude"] == "rest"
+    with scenes.World(bundled, width=SIZE[0], height=SIZE[1], attitude="rest") as world:
         for row in rows[::17]:
             again = world.render(scenes.Pose2D(row.x, row.y, row.theta))
             assert np.array_equal(again, _image(small, row.file)), row.file
@@ -82,7 +84,7 @@ def test_ambiguity_agrees_with_the_full_frame(edge: Path, bundled: scenes.Scene)
     flagged = [r.ambiguous for r in rows]
     assert any(flagged) and not all(flagged)  # the region shows both kinds
     detector = scenes.aruco_detector()
-    with scenes.World(bundled, width=640, height=480) as world:
+    with scenes.World(bundled, width=640, height=480, attitude="rest") as world:
         for row in rows:
             frame = world.render(scenes.Pose2D(row.x, row.y, row.theta))
             _, ids, _ = detector.detectMarkers(cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY))

@@ -62,14 +62,15 @@ def estimator(model_dir: Path, server: ServerProcess) -> PoseEstimator:
 @pytest.fixture(scope="module")
 def mirror(bundled: scenes.Scene, estimator: PoseEstimator):
     """The scene at the model's input size, as the server renders it."""
-    with scenes.World(bundled, width=estimator.input_size[0], height=estimator.input_size[1]) as w:
-        yield w
+    w, h = estimator.input_size
+    with scenes.World(bundled, width=w, height=h, attitude=estimator.attitude) as world:
+        yield world
 
 
 @pytest.fixture(scope="module")
 def simtwo_camera(bundled: scenes.Scene):
     """The scene at SimTwo's 640×480, as SimTwo's camera stream shows it."""
-    with scenes.World(bundled) as world:
+    with scenes.World(bundled, attitude="rest") as world:
         yield world
 
 
