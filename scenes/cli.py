@@ -42,6 +42,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         "--renderer", choices=("tiny", "egl"), default="tiny", help="PyBullet renderer"
     )
     render.add_argument("--shadows", action="store_true", help="TinyRenderer shadows (slower)")
+    render.add_argument("--attitude", choices=("rest", "placed"), default="rest",
+                        help="the robot as it rests on the floor, as SimTwo's running physics "
+                        "holds it (default), or as its scene file places it")  # fmt: skip
     render.set_defaults(func=_render)
 
 
@@ -236,6 +239,7 @@ def _render(args: argparse.Namespace) -> int:
         height=args.height,
         renderer=args.renderer,
         shadows=args.shadows,
+        attitude=args.attitude,
     ) as world:
         image = world.render(pose)
     args.out.parent.mkdir(parents=True, exist_ok=True)

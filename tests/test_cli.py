@@ -50,9 +50,14 @@ def test_render_writes_the_image(tmp_path: Path, capsys) -> None:
 def test_render_defaults_to_the_start_pose(tmp_path: Path) -> None:
     out = tmp_path / "start.png"
     assert main(["render", "--out", str(out), "--width", "160", "--height", "120"]) == 0
-    with scenes.World(scenes.load(scenes.BUNDLED_SCENE), width=160, height=120) as world:
+    scene = scenes.load(scenes.BUNDLED_SCENE)
+    with scenes.World(scene, width=160, height=120, attitude="rest") as world:
         expected = world.render(world.start_pose())
     assert (cv2.cvtColor(cv2.imread(str(out)), cv2.COLOR_BGR2RGB) == expected).all()
+    placed = tmp_path / "placed.png"
+    assert main(["render", "--out", str(placed), "--width", "160", "--height", "120",
+                 "--attitude", "placed"]) == 0  # fmt: skip
+    assert not (cv2.imread(str(placed)) == cv2.imread(str(out))).all()
 
 
 def test_bad_scene_is_a_clear_error(tmp_path: Path, capsys) -> None:
