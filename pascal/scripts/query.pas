@@ -17,6 +17,7 @@ var
   CameraStream: Boolean;
   Reply: TStringList;
   Newest: string;  // the newest reply, '' before the first
+  Dropped: string;
 
 procedure Initialize;
 begin
@@ -98,7 +99,7 @@ begin
     Newest := ReadUDPPacket();
     Answered := Answered + 1;
   end;
-  ReadUDPData();  // the byte stream holds the same datagrams: empty it
+  Dropped := ReadUDPData();  // the byte stream holds the same datagrams: empty it
   if Calls mod PrintEvery = PrintEvery - 1 then
     Report();
   Seq := Seq + 1;

@@ -129,7 +129,7 @@ begin
     if Round(Field('seq', -1)) = Seq then
       answer := s;
   end;
-  ReadUDPData();  // the byte stream holds the same datagrams: empty it
+  s := ReadUDPData();  // the byte stream holds the same datagrams: empty it
   if answer = '' then
     Exit;
   Heard := True;
