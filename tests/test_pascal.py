@@ -307,3 +307,21 @@ def test_the_query_script_reads_simtwos_camera_stream(cache, tmp_path, monkeypat
     assert summary["errors"]["estimates"]["pos_mean"] < 0.05
     sent = (out / "script.log").read_text()
     assert "estimate (" in sent and "markers" in sent
+
+
+def test_a_taken_script_port_is_a_clear_error(cache, tmp_path, bundled) -> None:
+    binary = compile_script(write_script(tmp_path, "procedure Control;\nbegin\nend;\n"), cache)
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    try:
+        with pytest.raises(PascalError, match=r"cannot bind UDP 127\.0\.0\.1:\d+"):
+            open_host(binary, bundled, udp=("127.0.0.1", taken.getsockname()[1]))
+    finally:
+        taken.close()
+
+
+def test_pascal_run_refuses_bad_arguments_clearly(tmp_path: Path, capsys) -> None:
+    assert main(["pascal", "run", str(tmp_path / "nope.pas"), "--out", str(tmp_path)]) == 2
+    assert "nope.pas: no such script (shipped scripts: route, query)" in capsys.readouterr().err
+    assert main(["pascal", "run", "query", "--const", "BridgePort", "--out", str(tmp_path)]) == 2
+    assert "--const 'BridgePort': use NAME=NUMBER" in capsys.readouterr().err
