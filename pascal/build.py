@@ -118,6 +118,9 @@ def _explain(script: Path, output: str) -> str:
             continue
         where = f"{script}:{m['line']}:{m['col'] or 1}" if m["file"] == _INCLUDED else m["file"]
         unknown = _NOT_FOUND.search(text)
+        if unknown is not None and m["file"] != _INCLUDED and unknown["name"] == "Control":
+            errors.append(f"{script}: no procedure Control: SimTwo calls it every script period")
+            continue
         if unknown is not None and m["file"] == _INCLUDED:
             text = (
                 f"{unknown['name']} is neither declared in the script nor one of the SimTwo "

@@ -51,7 +51,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "it (--simtwo-camera); the scripts then send no pose "
                    "(BridgeCameraStream = 1). Frames arrive asynchronously, as SimTwo's do, so "
                    "such runs need not repeat exactly")  # fmt: skip
-    r.add_argument("--seed", type=int, default=0, help="seed of random01 and RandG")
+    r.add_argument("--seed", type=int, default=0, help="seed of random01")
     r.add_argument("--out", type=Path, default=Path("out/pascal"), help="output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no script output")
     r.set_defaults(func=_run)
@@ -98,8 +98,8 @@ def _run(args: argparse.Namespace) -> int:
     if route_file is None and args.script == "route":
         route_file = scene.folder / ROUTES / "tour.toml"
     route = load_route(route_file) if route_file is not None else None
+    overrides = dict(_constant(item) for item in args.const)
     constants = dict(scene.constants)
-    constants.update(_constant(item) for item in args.const)
     binary = compile_script(args.script)
     script = SHIPPED.get(args.script, Path(args.script))
     args.out.mkdir(parents=True, exist_ok=True)
@@ -108,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.camera_stream:
         publisher = CameraPublisher("tcp://127.0.0.1:*")
         bridge_args += ["--simtwo-camera", publisher.endpoint]
-        constants.setdefault("BRIDGECAMERASTREAM", 1.0)
+        constants["BRIDGECAMERASTREAM"] = 1.0
         size = (640, 480)
 
         def before(sim) -> None:
@@ -120,7 +120,8 @@ def _run(args: argparse.Namespace) -> int:
         if publisher is not None:
             publisher.close()
         raise
-    constants.setdefault("BRIDGEPORT", float(server.udp[1]))
+    constants["BRIDGEPORT"] = float(server.udp[1])  # the bridge started here, over the scene's
+    constants.update(overrides)
     bar = tqdm(total=round(args.seconds, 1), unit="sim s", disable=args.quiet, file=sys.stderr)
 
     def echo(t: float, line: str) -> None:

@@ -16,11 +16,13 @@ from pathlib import Path
 _SIGNATURE = re.compile(r"^\s*(?:function|procedure)\s+(\w+)", re.IGNORECASE)
 _TOKEN = re.compile(
     r"(?P<comment>\{.*?\}|\(\*.*?\*\)|//[^\n]*)|(?P<string>'(?:[^']|'')*')"
-    r"|(?P<ident>[A-Za-z_]\w*)|(?P<assign>:=)|(?P<number>\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
+    r"|(?P<number>\$[0-9A-Fa-f]+|#\$?[0-9A-Fa-f]+|\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)"
+    r"|(?P<ident>[A-Za-z_]\w*)|(?P<assign>:=)"
     r"|(?P<punct>\S)",
     re.DOTALL,
 )
-# The language's words, and the types and constants PascalScript knows without registering.
+# The language's words, and the types, constants and intrinsics (Ord, Chr, Succ, Pred)
+# PascalScript knows without registering them, which funclist.txt does not list.
 _WORDS = """
 and array as begin break case const continue div do downto else end except exit false
 finally for function goto if in is label mod nil not of or procedure program record repeat
@@ -29,6 +31,7 @@ boolean byte cardinal char double extended int64 integer longint longword shorti
 smallint word ansistring widestring variant pchar tobject exception tstringlist tstrings
 tstate2d tpoint3d taxisstate trgbacolor tmotorpars tmotorcontrollerpars tfrictiondef
 taxispoint tudpbuffer matrix tpoint maxdim k
+ord chr succ pred
 """
 LANGUAGE = frozenset(_WORDS.split())
 

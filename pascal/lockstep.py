@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import queue
 import subprocess
+import tempfile
 import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -66,7 +67,8 @@ class Host:
     `udp` = (address, port) binds the script socket there (port 0: any free one; None: no
     socket, as SimTwo with "UDP Connect" unticked); `udp_wait` (s) bounds the wait for the
     replies to the last call's datagrams. `constants` are what GetSceneConstant reads.
-    `timeout` (s) bounds one Control call: a script that loops for ever is stopped.
+    `timeout` (s) bounds one Control call beyond its UDP wait: a script that loops for ever
+    is stopped.
     """
 
     def __init__(
@@ -82,10 +84,13 @@ class Host:
         seed: int = 0,
         timeout: float = 30.0,
     ) -> None:
-        self.timeout = timeout
+        # a call may also wait that long for its replies
+        self.timeout = timeout + (udp_wait if udp is not None else 0.0)
         self.udp_port: int | None = None
+        # stderr to a file: a pipe nobody reads could fill and block the host; closed in close()
+        self._err = tempfile.TemporaryFile()  # noqa: SIM115
         self._proc = subprocess.Popen([str(binary)], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, stderr=self._err,
                                       text=True, encoding="latin-1", bufsize=1)  # fmt: skip
         self._lines: queue.Queue[str | None] = queue.Queue()
         # A thread reads the host's output, so that a hung script cannot hang the sim.
@@ -154,8 +159,9 @@ class Host:
                 self._proc.kill()
                 self._proc.wait()
         self._reader.join(timeout=5)
-        for pipe in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
-            pipe.close()
+        self._proc.stdin.close()
+        self._proc.stdout.close()
+        self._err.close()
 
     def __enter__(self) -> Host:
         return self
@@ -198,7 +204,8 @@ class Host:
             self._proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
             self._proc.kill()
-        text = self._proc.stderr.read().strip()
+        self._err.seek(0)
+        text = self._err.read().decode("latin-1").strip()
         return f"exit status {self._proc.returncode}" + (f": {text}" if text else "")
 
 

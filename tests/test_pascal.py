@@ -156,7 +156,8 @@ begin
     q.Add('seq');
     q.Add('17');
     q.Add('');
-    WriteUDPData('127.0.0.1', Round(GetSceneConstant('PeerPort', 0)), q.Text);
+    for n := 1 to 3 do
+      WriteUDPData('127.0.0.1', Round(GetSceneConstant('PeerPort', 0)), q.Text);
     q.Free;
   end;
   calls := calls + 1;
@@ -175,13 +176,14 @@ def test_datagrams_between_two_calls_read_as_simtwo_reads_them(cache, tmp_path, 
             out = host.control(still())
             assert out.log == ['0 packets, oldest "", data "", 0 left']
             # the script's datagram: TStringList.Text with CR LF, as SimTwo sends it on Windows
-            data, source = peer.recvfrom(2048)
-            assert data == b"seq\r\n17\r\n\r\n"
-            assert source[1] == host.udp_port  # sent from the script socket, where replies go
-            assert out.sent == [("127.0.0.1", constants["PEERPORT"], data)]
+            for _ in range(3):
+                data, source = peer.recvfrom(2048)
+                assert data == b"seq\r\n17\r\n\r\n"
+                assert source[1] == host.udp_port  # from the script socket, where replies go
+            assert out.sent == [("127.0.0.1", constants["PEERPORT"], data)] * 3
 
-            # The reply to that datagram comes late, on the wall clock; the host waits for it
-            # before the next call, as if it had come within the script period.
+            # The replies to those datagrams come late, on the wall clock; the host waits for
+            # them before the next call, as if they had come within the script period.
             def late_reply() -> None:
                 time.sleep(0.3)
                 for d in (b"a", b"bb", b"ccc"):
@@ -325,3 +327,17 @@ def test_pascal_run_refuses_bad_arguments_clearly(tmp_path: Path, capsys) -> Non
     assert "nope.pas: no such script (shipped scripts: route, query)" in capsys.readouterr().err
     assert main(["pascal", "run", "query", "--const", "BridgePort", "--out", str(tmp_path)]) == 2
     assert "--const 'BridgePort': use NAME=NUMBER" in capsys.readouterr().err
+
+
+def test_angles_wrap_into_simtwos_range(cache, tmp_path, bundled) -> None:
+    script = ("procedure Control;\nbegin\n  WriteLn(Format('%.6f %.6f %.6f', [NormalizeAngle(-Pi), "
+              "NormalizeAngle(Pi), DiffAngle(0.1, 2 * Pi)]));\nend;\n")  # fmt: skip
+    binary = compile_script(write_script(tmp_path, script), cache)
+    with open_host(binary, bundled, udp=None) as host:
+        assert host.control(still()).log == ["3.141593 3.141593 0.100000"]  # (−π, π]
+
+
+def test_a_script_without_control_is_told_so(cache, tmp_path) -> None:
+    script = write_script(tmp_path, "procedure Initialize;\nbegin\nend;\n")
+    with pytest.raises(PascalError, match="no procedure Control"):
+        compile_script(script, cache)

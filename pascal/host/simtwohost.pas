@@ -84,6 +84,8 @@ implementation
 const
   MaxRobots = 16;
   MaxAxes = 32;
+  OwedCalls = 3;  // calls whose datagrams are waited for (ReceiveBeforeCall)
+  DegradedWaitMs = 100;
 
 type
   TAxis = record
@@ -113,6 +115,8 @@ var
   udpSocket: LongInt = -1;
   udpWaitMs: LongInt = 0;
   sentLastCall, sentThisCall: LongInt;
+  owed: array[0..OwedCalls - 1] of LongInt;  // replies still owed; [0]: to the last call
+  degraded: Boolean = False;
   udpStream: string;  // ReadUDPData's byte stream
   udpPackets: TStringList;  // ReadUDPPacket's list, oldest first
 
@@ -317,8 +321,14 @@ begin
 end;
 
 function NormalizeAngle(ang: Double): Double;
+const
+  PiD: Double = 3.141592653589793;  // Pi in Double: FPC's Pi is Extended
 begin
-  Result := ang - 2 * Pi * Ceil((ang - Pi) / (2 * Pi));  // into (-pi, pi]
+  Result := ang;
+  while Result > PiD do
+    Result := Result - 2 * PiD;
+  while Result <= -PiD do
+    Result := Result + 2 * PiD;
 end;
 
 function DiffAngle(a1: Double; a2: Double): Double;
@@ -394,7 +404,8 @@ begin
   dest.sin_addr := StrToNetAddr(host);
   if (dest.sin_addr.s_addr = 0) and (host <> '0.0.0.0') then
     Fail(Format('WriteUDPData: %s is not an IPv4 address', [ToIP]));
-  fpSendTo(udpSocket, PChar(s), Length(s), 0, @dest, SizeOf(dest));
+  if fpSendTo(udpSocket, PChar(s), Length(s), 0, @dest, SizeOf(dest)) < 0 then
+    Exit;  // as lNet's SendMessage: a datagram the system refuses is not sent, silently
   Inc(sentThisCall);
   reply.Add(Format('sent %s %d %s', [host, ToPort, Hex(s)]));
 end;
@@ -440,6 +451,28 @@ begin
   System.WriteLn(Output, 'udp ', address, ' ', ntohs(addr.sin_port));
 end;
 
+{ A datagram came: it answers the oldest datagram still owed a reply. }
+procedure Pay;
+var
+  j: LongInt;
+begin
+  for j := OwedCalls - 1 downto 0 do
+    if owed[j] > 0 then
+    begin
+      Dec(owed[j]);
+      Exit;
+    end;
+end;
+
+function OwedTotal: LongInt;
+var
+  j: LongInt;
+begin
+  Result := 0;
+  for j := 0 to OwedCalls - 1 do
+    Result := Result + owed[j];
+end;
+
 { One datagram into both of SimTwo's buffers, if one is waiting within `timeoutMs`. }
 function ReceiveOne(timeoutMs: LongInt): Boolean;
 var
@@ -458,6 +491,7 @@ begin
   if n < 0 then
     Exit;
   Result := True;
+  Pay;
   if n = 0 then
     Exit;  // SimTwo drops empty datagrams
   SetString(s, PChar(@buf[0]), n);
@@ -468,29 +502,41 @@ end;
 
 { What arrived before this Control call. In SimTwo the replies to the last call's datagrams
   arrive during the script period between the calls; here the sim does not wait for the
-  wall clock, so the host waits (at most udpWaitMs) for as many datagrams as the script sent
-  in its last call, then takes whatever else is waiting. }
+  wall clock, so the host waits (at most udpWaitMs) until every datagram the script sent in
+  its last OwedCalls calls has had one reply, then takes whatever else is waiting. A reply
+  that comes late still pays for its own datagram, so the next calls catch up. After a wait in
+  vain the next waits are short (DegradedWaitMs) until one completes: a peer that never
+  answers costs little. }
 procedure ReceiveBeforeCall;
 var
-  got: LongInt;
+  j: LongInt;
   deadline: QWord;
   left: Int64;
+  waitMs: LongInt;
 begin
   if udpSocket < 0 then
     Exit;
-  got := 0;
-  deadline := GetTickCount64 + QWord(udpWaitMs);
-  while got < sentLastCall do
+  for j := OwedCalls - 1 downto 1 do
+    owed[j] := owed[j - 1];  // replies owed for longer are given up
+  owed[0] := sentLastCall;
+  waitMs := udpWaitMs;
+  if degraded and (waitMs > DegradedWaitMs) then
+    waitMs := DegradedWaitMs;
+  deadline := GetTickCount64 + QWord(waitMs);
+  while OwedTotal > 0 do
   begin
     left := Int64(deadline) - Int64(GetTickCount64);
     if (left <= 0) or not ReceiveOne(left) then
       Break;
-    Inc(got);
   end;
-  if got < sentLastCall then
-    reply.Add(Format('missing %d', [sentLastCall - got]));
   while ReceiveOne(0) do
     ;
+  if udpWaitMs > 0 then
+  begin
+    degraded := OwedTotal > 0;
+    if owed[0] > 0 then
+      reply.Add(Format('missing %d', [owed[0]]));
+  end;
 end;
 
 { --- the lock-step loop ------------------------------------------------------------------------ }
@@ -707,6 +753,16 @@ begin
     try
       ReadState;
       ReceiveBeforeCall;
+    except
+      on E: Exception do
+      begin
+        // the link's fault, not the script's
+        Send('fatal ' + Hex('step: ' + E.Message));
+        Flush(Output);
+        Halt(1);
+      end;
+    end;
+    try
       if not stopped then
       begin
         // SimTwo runs Initialize before the first Control call after Run (spec §4.5).

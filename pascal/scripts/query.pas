@@ -71,7 +71,7 @@ begin
   end;
   Reply.Text := Newest;
   i := Reply.IndexOf('error');
-  if i >= 0 then
+  if (i >= 0) and (i + 1 < Reply.Count) then
   begin
     WriteLn('the bridge says: ' + Reply.Strings[i + 1]);
     Exit;
