@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_sim import _rtf  # this folder is on sys.path when run as a script
+
 import scenes
 from bridge.client import Client
 from bridge.drive import bridge_source, drive_route, errors
@@ -41,19 +43,6 @@ end;
 """
 
 
-def _constant_python(scene, seconds: float) -> float:
-    with Sim(scene, image_size=(64, 48)) as sim:
-
-        def control(api) -> None:
-            api.SetAxisVoltageRef(0, 0, 2.0)
-            api.SetAxisVoltageRef(0, 1, 2.2)
-
-        t0 = time.perf_counter()
-        for _ in range(round(seconds / sim.period)):
-            sim.step(control)
-        return sim.calls / (time.perf_counter() - t0)
-
-
 def _host(binary, scene, sim, constants=None, udp=None) -> Host:
     return Host(binary, scene, period=sim.period, dt=sim.physics.dt, constants=constants,
                 udp=udp)  # fmt: skip
@@ -72,7 +61,8 @@ def main() -> None:
     route_bin = compile_script("route", work / "cache")
     print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}\n")
 
-    speed = {"python, constant volts": _constant_python(scene, args.seconds)}
+    # The same controller in Python: bench_sim's real-time factor, in calls per second
+    speed = {"python, constant volts": _rtf(scene, (64, 48), args.seconds) / 0.04}
     with Sim(scene, image_size=(64, 48)) as sim, _host(constant_bin, scene, sim) as host:
         run = run_script(sim, host, seconds=args.seconds)
         speed["pascal, constant volts"] = run.periods / run.wall_s

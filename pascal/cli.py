@@ -84,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
     from bridge.sim import CameraPublisher, Sim
     from bridge.sim_cli import ROUTES, summary_text, write_outputs
     from estimator.inference import BUNDLED_MODEL
-    from pascal.build import SHIPPED, compile_script
+    from pascal.build import compile_script, script_path
     from pascal.lockstep import Host
     from pascal.run import run_script
 
@@ -100,8 +100,8 @@ def _run(args: argparse.Namespace) -> int:
     route = load_route(route_file) if route_file is not None else None
     overrides = dict(_constant(item) for item in args.const)
     constants = dict(scene.constants)
-    binary = compile_script(args.script)
-    script = SHIPPED.get(args.script, Path(args.script))
+    script = script_path(args.script)
+    binary = compile_script(script)
     args.out.mkdir(parents=True, exist_ok=True)
     bridge_args = ["--model", str(model), "--scene", str(scene.folder), "--udp", "127.0.0.1:0"]
     publisher, size, before = None, (64, 48), None  # co-simulation: the bridge renders
