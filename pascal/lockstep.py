@@ -9,6 +9,7 @@ runs repeat.
 
 from __future__ import annotations
 
+import contextlib
 import queue
 import subprocess
 import tempfile
@@ -159,7 +160,9 @@ class Host:
                 self._proc.kill()
                 self._proc.wait()
         self._reader.join(timeout=5)
-        self._proc.stdin.close()
+        # A host that died leaves unsent bytes behind, and closing flushes them again.
+        with contextlib.suppress(OSError):
+            self._proc.stdin.close()
         self._proc.stdout.close()
         self._err.close()
 
@@ -189,6 +192,7 @@ class Host:
                 line = self._lines.get(timeout=self.timeout)
             except queue.Empty:
                 self._proc.kill()
+                self._proc.wait()
                 raise PascalError(f"the script did not return within {self.timeout:g} s "
                                   "(an endless loop?): stopped it") from None  # fmt: skip
             if line is None:

@@ -136,6 +136,19 @@ def test_a_script_that_never_returns_is_stopped(cache, tmp_path, bundled) -> Non
         host.control(still())
 
 
+def test_a_host_that_dies_is_reported_and_closes_cleanly(cache, tmp_path, bundled) -> None:
+    binary = compile_script(write_script(tmp_path, "procedure Control;\nbegin\n  Halt(3);\nend;\n"),
+                            cache)  # fmt: skip
+    host = open_host(binary, bundled, udp=None)
+    with pytest.raises(PascalError, match="exit status 3"):
+        host.control(still())
+    # the next call's state cannot be sent, and stays unsent in the pipe's buffer
+    with pytest.raises(PascalError, match="has stopped"):
+        for _ in range(50):
+            host.control(still())
+    host.close()  # no BrokenPipeError from the unsent bytes
+
+
 # --- the script socket ------------------------------------------------------------------------
 
 UDP = """
