@@ -75,11 +75,15 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument("dataset", type=Path, help="dataset directory")
     t.add_argument("--out", type=Path, required=True, help="model directory to write")
-    t.add_argument("--preset", choices=options.PRESETS, default="default",
+    t.add_argument("--preset", choices=options.PRESETS,
                    help="paper: VGG16 + the paper's head and protocol; default: "
                    "EfficientNet-Lite0, spatial head, θ on the circle (default)")  # fmt: skip
+    t.add_argument("--init", type=Path, metavar="MODEL_DIR",
+                   help="start from this model's weights instead of random ones (a warm start, "
+                   "e.g. on re-rendered data); its configuration is the default of every "
+                   "option, and its architecture cannot change")  # fmt: skip
     t.add_argument("--target", choices=("position", "orientation", "both"), default="both")
-    t.add_argument("--repeats", type=int, default=3, help="random splits (default 3)")
+    t.add_argument("--repeats", type=int, help="random splits (default 3)")
     t.add_argument("--weights", type=Path,
                    help="backbone weights (state_dict file); required for the paper preset: "
                    "VGG16 in torchvision's layout")  # fmt: skip
@@ -129,9 +133,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from estimator.results import save_training
-    from estimator.train import resolve_config, train
+    from estimator.train import init_config, resolve_config, train
 
-    if args.repeats < 1:
+    if args.repeats is not None and args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
     if args.epochs is not None and args.epochs < 1:
         raise ValueError(f"--epochs {args.epochs}: expected at least 1")
@@ -148,7 +152,13 @@ def _train(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "keep_ambiguous": args.keep_ambiguous,
     }
-    config = resolve_config(args.preset, **overrides)
+    if args.init is not None:
+        if args.preset is not None or args.head:
+            raise ValueError("--init takes the preset and head of its model: leave out "
+                             "--preset and --head")  # fmt: skip
+        config = init_config(args.init, **overrides)
+    else:
+        config = resolve_config(args.preset or "default", **overrides)
     if args.head:
         config = replace(config, head=replace(config.head, kind=args.head))
     result = train(args.dataset, config, progress=not args.quiet)

@@ -9,6 +9,7 @@ report mean ± std. The model of the first repetition is the one saved.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import time
 from collections.abc import Callable
@@ -40,6 +41,9 @@ class TrainConfig:
     of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
     backbone frozen.
+    init: a model directory whose tail and heads (and target coding) each repetition starts
+    from instead of random weights (``--init``): a warm start, e.g. on re-rendered data. Its
+    architecture must be this configuration's; see `init_config`.
     """
 
     preset: str = "default"
@@ -64,6 +68,7 @@ class TrainConfig:
     tail_blocks: int = 0
     keep_ambiguous: bool | None = None
     standardize: bool = True
+    init: str | None = None
 
     def __post_init__(self) -> None:
         if self.loss not in LOSSES:
@@ -167,6 +172,53 @@ def weights_path(config: TrainConfig) -> Path:
     raise AssertionError("unreachable")
 
 
+# What a warm start takes from its model: the configuration fields that fix the architecture.
+ARCHITECTURE = ("backbone", "weights", "input_size", "head", "targets", "joint", "tail_blocks")
+
+
+def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
+    """The configuration of a warm start from `model_dir`: that model's training configuration
+    with `overrides` (None values ignored) replacing what may change (epochs, learning rate,
+    seeds, repeats, loss, …) and `init` set; ValueError when an override would change the
+    architecture."""
+    from estimator.modeldir import read_info
+
+    info = read_info(model_dir)
+    try:
+        d = dict(info["training"]["config"])
+        d["head"] = HeadSpec(**d["head"])
+        d["coding"] = TargetCoding(**{k: tuple(v) if isinstance(v, list) else v
+                                      for k, v in d["coding"].items()})  # fmt: skip
+        for k in ("input_size", "targets", "split"):
+            d[k] = tuple(d[k]) if d[k] is not None else None
+        d["init"] = None
+        base = TrainConfig(**d)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{Path(model_dir) / 'model.json'}: no usable training configuration "
+                         f"to start from ({e!r})") from e  # fmt: skip
+    given = {k: v for k, v in overrides.items() if v is not None}
+    for k in ARCHITECTURE:
+        if k in given and given[k] != getattr(base, k):
+            raise ValueError(f"{k} {given[k]!r} differs from the {getattr(base, k)!r} of "
+                             f"{model_dir}, which --init starts from")  # fmt: skip
+    return replace(base, **given, init=str(model_dir))
+
+
+def _warm_heads(config: TrainConfig, key: TrunkKey) -> PoseHeads:
+    """The tail and heads of `config.init`, trainable, checked against this run's trunk."""
+    from estimator.modeldir import load_model
+
+    loaded = load_model(config.init)
+    theirs = loaded.info.get("trunk_key", {})
+    if theirs != key.to_dict():
+        raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
+                         f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
+    heads = copy.deepcopy(loaded.model.heads)
+    for p in heads.parameters():
+        p.requires_grad_(True)
+    return heads
+
+
 def train(
     dataset: str | Path | Dataset,
     config: TrainConfig,
@@ -193,19 +245,19 @@ def train(
     log(f"{ds.folder}: {len(rows)} images; features of {config.backbone}")
     feats = torch.from_numpy(np.array(trunk_features(ds, files, trunk, key, progress=progress)))
     shape = tuple(feats.shape[1:])
+    held = _held_out(config.init, files, log) if config.init is not None else None
     reps = []
     for r in range(config.repeats):
         seed = config.seed + r
-        tr, va, te = split_indices(len(rows), config.split, seed)
+        if held is None:
+            tr, va, te = split_indices(len(rows), config.split, seed)
+        else:
+            tr, va, te = _split_around(held, config.split, seed)
         torch.manual_seed(seed)
-        tail = Tail(copy.deepcopy(backbone) if config.tail_blocks else None, config.tail_blocks)
-        for p in tail.parameters():
-            p.requires_grad_(True)  # the copy of the frozen backbone had them off
-        feature_shape = _tail_output_shape(tail, shape)
-        coding = config.coding
-        if config.standardize:
-            coding = TargetCoding.standardized(poses[tr, :2], config.coding.angle)
-        heads = PoseHeads(tail, config.head, coding, config.targets, feature_shape, config.joint)
+        if config.init is not None:
+            heads = _warm_heads(config, key)  # its coding too: the weights are fitted to it
+        else:
+            heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]
         fits = []
         for group in groups:
@@ -220,6 +272,51 @@ def train(
         )
         reps.append(Repetition(seed, tr, va, te, heads, fits, m, pred))
     return TrainResult(config, ds, files, poses, trunk, key, reps)
+
+
+def _held_out(model_dir: str, files: list[str], log: Callable[[str], None]) -> np.ndarray | None:
+    """Which of `files` the model in `model_dir` was tested on (its split.json), as a mask;
+    None when it was tested on none of them. A warm start keeps those images out of training:
+    otherwise its test part would hold images its model learnt (or their re-renders)."""
+    path = Path(model_dir) / "split.json"
+    try:
+        tested = set(json.loads(path.read_text())["test"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{path}: the warm start's test images are not readable ({e})") from e
+    mask = np.array([f in tested for f in files])
+    if not mask.any():
+        log(f"{model_dir} was tested on none of these images: random splits")
+        return None
+    log(f"test part: the {int(mask.sum())} images {model_dir} was tested on")
+    return mask
+
+
+def _split_around(
+    held: np.ndarray, fractions: tuple[float, float, float], seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Train and validation parts drawn at random from the images outside `held` (a mask), in
+    the proportion of `fractions`; the test part is `held`."""
+    rest = np.flatnonzero(~held)
+    order = rest[np.random.default_rng(seed).permutation(len(rest))]
+    n_val = max(1, round(len(rest) * fractions[1] / (fractions[0] + fractions[1])))
+    if len(rest) - n_val < 1:
+        raise ValueError(f"{len(rest)} images outside the test part cannot be split {fractions}")
+    return order[n_val:], order[:n_val], np.flatnonzero(held)
+
+
+def _fresh_heads(
+    config: TrainConfig, backbone: torch.nn.Module, trunk_shape: tuple[int, ...], xy: np.ndarray
+) -> PoseHeads:
+    """A randomly initialised tail (a copy of the backbone's end) and heads; `xy` (N, 2) m are
+    the training part's positions, for the standardised coding."""
+    tail = Tail(copy.deepcopy(backbone) if config.tail_blocks else None, config.tail_blocks)
+    for p in tail.parameters():
+        p.requires_grad_(True)  # the copy of the frozen backbone had them off
+    feature_shape = _tail_output_shape(tail, trunk_shape)
+    coding = config.coding
+    if config.standardize:
+        coding = TargetCoding.standardized(xy, config.coding.angle)
+    return PoseHeads(tail, config.head, coding, config.targets, feature_shape, config.joint)
 
 
 def split_indices(

@@ -335,6 +335,34 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
     np.testing.assert_allclose(loaded.predict_batch([image])[0], rep.test_pred[0], atol=2e-3)
 
 
+def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> None:
+    config = resolve_config("default", tail_blocks=1, repeats=1, max_epochs=6)
+    first = save_training(train(tiny, config, progress=False, log=lambda _: None),
+                          tmp_path / "first", progress=False)  # fmt: skip
+    base = ["train", str(tiny), "--init", str(first), "--repeats", "1", "--quiet"]
+    # One epoch at a negligible learning rate: the model is where the first one left it.
+    assert main([*base, "--epochs", "1", "--lr", "1e-12", "--out", str(tmp_path / "warm")]) == 0
+    info = {n: json.loads((tmp_path / n / "model.json").read_text()) for n in ("first", "warm")}
+    assert info["warm"]["training"]["config"]["init"] == str(first)
+    assert info["warm"]["network"] == info["first"]["network"]  # same coding, same architecture
+    # The first model's test images stay out of the warm start's training.
+    tested = {n: json.loads((tmp_path / n / "split.json").read_text())["test"] for n in info}
+    assert sorted(tested["warm"]) == sorted(tested["first"])
+    [ended] = info["first"]["training"]["repetitions"][0]["models"]
+    [warm] = info["warm"]["training"]["repetitions"][0]["models"]
+    left_at = ended["history"][ended["best_epoch"] - 1]["val_mae"]
+    # (within the drift of the heads' batch-norm statistics)
+    assert warm["history"][0]["val_mae"] == pytest.approx(left_at, rel=0.15)
+    # A fresh start from random heads is far from there after one epoch.
+    fresh = train(tiny, replace(config, max_epochs=1, lr=1e-12), progress=False, log=lambda _: None)
+    assert fresh.repetitions[0].fits[0].history[0]["val_mae"] > 2 * left_at
+    capsys.readouterr()
+    # The architecture is the model's: another one is refused before any work.
+    assert main([*base, "--finetune", "2", "--out", str(tmp_path / "bad")]) == 2
+    assert "tail_blocks 2 differs from the 1 of" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
     from estimator.backbones import packaged_lite0_path
 
