@@ -24,7 +24,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("--model", type=Path, default=None,
                    help="model directory (simtwo-bridge train; default: the model shipped "
-                   "with the bundled scene)")  # fmt: skip
+                   "with the bundled scene), a baseline directory (simtwo-bridge compare) or "
+                   "analytic (the scene's markers)")  # fmt: skip
     s.add_argument("--scene", type=Path, default=None,
                    help="scene folder or scene.xml to render poses in (default: the bundled "
                    "scene)")  # fmt: skip

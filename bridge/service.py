@@ -69,10 +69,13 @@ class PoseService:
         runtime: str = "onnx",
         threads: int | None = None,
     ) -> PoseService:
-        """Load `model` and `scene` (default: the bundled scene); warns when the model was
-        trained on another scene. runtime and threads: as `PoseEstimator.load`."""
+        """Load `model` (a CNN model directory, a baseline directory, or ``analytic``:
+        `estimator.baselines.load_estimator`) and `scene` (default: the bundled scene); warns
+        when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`."""
+        from estimator.baselines import load_estimator
+
         loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
-        estimator = PoseEstimator.load(model, loaded.content_hash, runtime, threads)
+        estimator = load_estimator(model, loaded, runtime, threads)
         return cls(estimator, loaded, camera, renderer)
 
     def close(self) -> None:

@@ -27,8 +27,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="scene folder or scene.xml (default: the bundled scene)")  # fmt: skip
     s.add_argument("--model", type=Path, default=None,
                    help="model directory (default: the one shipped with the bundled scene, for "
-                   "the bundled scene): run with --estimator local; its test errors set the "
-                   "filter's estimate noise either way")  # fmt: skip
+                   "the bundled scene), a baseline directory (simtwo-bridge compare) or "
+                   "analytic: run with --estimator local; its test errors set the filter's "
+                   "estimate noise either way")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",
@@ -65,15 +66,18 @@ def _sim(args: argparse.Namespace) -> int:
     noise = None
     if args.model is not None:
         from bridge.ekf import noise_for_model
+        from estimator.baselines import is_baseline, load_estimator
         from estimator.modeldir import read_info
 
-        noise = noise_for_model(read_info(args.model).get("metrics", {}))
+        if is_baseline(args.model):
+            info = load_estimator(args.model, scene).info
+        else:
+            info = read_info(args.model)
+        noise = noise_for_model(info.get("metrics", {}))
     if args.estimator == "local":
         if args.model is None:
             raise ValueError(f"--estimator local needs --model MODEL_DIR for {scene.folder}")
-        from estimator.inference import PoseEstimator
-
-        estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
+        estimator = load_estimator(args.model, scene, runtime="onnx")
         source = local_source(estimator)
         size = estimator.input_size
     elif args.estimator.startswith(("udp://", "tcp://")):

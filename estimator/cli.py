@@ -130,6 +130,34 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     x.add_argument("--onnx", type=Path, required=True, help="ONNX file to write")
     x.set_defaults(func=_export)
 
+    c = sub.add_parser(
+        "compare",
+        help="the CNN against the marker baselines on the same test images, with robustness",
+        description="Compare pose methods on one dataset, as the paper's Table 1 with a row "
+        "per method: the paper's reported figures; the analytic ArUco baseline (known marker "
+        "poses); a learnt marker map; a random forest on marker features; and each --model. "
+        "The baselines are trained and tested on --repeats random splits, the first of which "
+        "is the first model's own test split. Also: off-grid datasets, perturbed images, "
+        "marker pose errors, and with --route the filter along a route in the Python sim. "
+        "Writes comparison.md, comparison.json, robustness.png and the first split's baselines "
+        "(usable as MODEL in evaluate, serve and sim) into --out.",
+    )
+    c.add_argument("dataset", type=Path, help="dataset directory (split into train and test)")
+    c.add_argument("heldout", type=Path, nargs="*", help="off-grid datasets to test on too")
+    c.add_argument("--model", type=Path, action="append", default=[], metavar="MODEL_DIR",
+                   help="a CNN model directory to compare (repeatable)")  # fmt: skip
+    c.add_argument("--out", type=Path, required=True, help="output directory")
+    c.add_argument("--repeats", type=int, default=3, help="random splits (default 3)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the first split (default 0)")
+    c.add_argument("--trees", type=int, default=100, help="trees of the forest (default 100)")
+    c.add_argument("--route", type=Path,
+                   help="also drive this route (TOML) in the Python sim with each model and the "
+                   "analytic baseline, behind the pose filter")  # fmt: skip
+    c.add_argument("--robust-images", type=int, default=300,
+                   help="first-split test images to perturb (default 300)")  # fmt: skip
+    c.add_argument("--quiet", action="store_true", help="no progress bars")
+    c.set_defaults(func=_compare)
+
 
 def _train(args: argparse.Namespace) -> int:
     from estimator.results import save_training
@@ -171,7 +199,7 @@ def _train(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     import json
 
-    from estimator.evaluate import evaluate
+    from estimator.evaluate import ANSWERED, evaluate
     from estimator.metrics import summarize
     from estimator.report import table1, table2
 
@@ -183,9 +211,15 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(json.dumps(content, indent=1))
         return 0
     summaries = {e.name: summarize([e.metrics]) for e in evals}
+    answered = content["runs_info"].get(ANSWERED, {})
     for e in evals:
-        part = "held-out test images" if e.held_out else "all usable images"
-        print(f"{e.name}: {len(e.files)} {part}")
+        part = "held-out test images" if e.held_out else "usable images"
+        if e.name in answered:
+            share = answered[e.name]
+            print(f"{e.name}: a pose for {len(e.files)} of {round(len(e.files) / share)} {part} "
+                  f"({share:.1%}); metrics over those")  # fmt: skip
+        else:
+            print(f"{e.name}: {len(e.files)} {'all ' * (not e.held_out)}{part}")
     if len(evals) == 1:
         print(table1(summaries[evals[0].name], f"{evals[0].name}", format="text"))
     else:
@@ -219,6 +253,20 @@ def _export(args: argparse.Namespace) -> int:
 
     export_onnx(args.model, args.onnx)
     print(f"wrote {args.onnx}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from estimator.compare import compare
+
+    if args.repeats < 1:
+        raise ValueError(f"--repeats {args.repeats}: expected at least 1")
+    compare(args.dataset, args.heldout, args.model, args.out, repeats=args.repeats,
+            seed=args.seed, trees=args.trees, route=args.route,
+            robust_images=args.robust_images, progress=not args.quiet)  # fmt: skip
+    text = (args.out / "comparison.md").read_text()
+    print(text.split("\n## ")[0].rstrip())
+    print(f"\nwrote {args.out}/comparison.md, comparison.json, robustness.png")
     return 0
 
 

@@ -15,12 +15,16 @@ import numpy as np
 import torch
 
 import estimator.report as report
+from estimator.baselines import analytic, is_baseline, load_estimator, observe
 from estimator.dataset import MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.features import TrunkKey, file_sha256, trunk_features
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.modeldir import LoadedModel, ModelError, load_model
 from estimator.results import SPLIT
 from estimator.train import predict_features
+
+# runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
+ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
 
 
 @dataclass
@@ -80,6 +84,48 @@ def _files(loaded: LoadedModel, ds: Dataset, keep_ambiguous: bool | None) -> tup
     return [r.file for r in ds.training_rows(keep_ambiguous)], False
 
 
+def _dataset_analytic(dataset: str | Path):
+    """The analytic baseline of a dataset's scene, its robot standing as in the dataset."""
+    import scenes
+
+    ds = open_dataset(dataset)
+    return analytic(scenes.load(ds.info["scene"]["path"]), ds.info.get("attitude", "placed"))
+
+
+def evaluate_baseline(
+    b,
+    folder: str | Path,
+    dataset: str | Path,
+    keep_ambiguous: bool | None = None,
+    progress: bool = True,
+) -> tuple[Evaluation, float]:
+    """A marker baseline (`estimator.baselines`) on a dataset: its held-out test images when it
+    learnt from that dataset (`simtwo-bridge compare` writes them), else every usable image.
+    Metrics are over the images it gives a pose for; returns them and that share."""
+    ds = open_dataset(dataset)
+    trained = b.info.get("dataset", {}).get("manifest_sha256")
+    held_out = trained is not None and trained == file_sha256(ds.folder / MANIFEST)
+    if held_out:
+        path = Path(folder) / SPLIT
+        try:
+            files = [str(f) for f in json.loads(path.read_text())["test"]]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"{path}: unreadable ({e!r}); it names the test images") from e
+    else:
+        files = [r.file for r in ds.training_rows(keep_ambiguous)]
+    by_file = {r.file: r for r in ds.rows}
+    true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
+    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    pred = b.locate_all(observe(ds.folder, files, progress), size)
+    ok = np.isfinite(pred).all(axis=1)
+    if not ok.any():
+        raise DatasetError(f"{ds.folder}: {b.name} gives a pose for none of {len(files)} images")
+    kept = [f for f, k in zip(files, ok, strict=True) if k]
+    e = Evaluation(ds.folder.name, ds, kept, held_out, true[ok], pred[ok],
+                   pose_metrics(true[ok], pred[ok]))  # fmt: skip
+    return e, float(ok.mean())
+
+
 def evaluate(
     model_dir: str | Path,
     datasets: list[str | Path],
@@ -91,18 +137,29 @@ def evaluate(
     """Evaluate the model in `model_dir` on each dataset; write report.md, metrics.json and
     plots into `out` (default MODEL_DIR/eval-<first dataset>). Returns the evaluations and
     the metrics.json content."""
-    loaded = load_model(model_dir)
-    evals = [
-        evaluate_dataset(loaded, d, keep_ambiguous=keep_ambiguous, progress=progress)
-        for d in datasets
-    ]
-    out = Path(out) if out else Path(model_dir) / f"eval-{evals[0].name}"
+    answered: dict[str, float] = {}
+    if is_baseline(model_dir):
+        evals = []
+        for d in datasets:
+            b = _dataset_analytic(d) if str(model_dir) == "analytic" else load_estimator(model_dir)
+            e, answered[Path(d).name] = evaluate_baseline(b, model_dir, d, keep_ambiguous, progress)
+            evals.append(e)
+    else:
+        loaded = load_model(model_dir)
+        evals = [
+            evaluate_dataset(loaded, d, keep_ambiguous=keep_ambiguous, progress=progress)
+            for d in datasets
+        ]
+    default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")
+    out = Path(out) if out else default / f"eval-{evals[0].name}"
     summaries = {e.name: summarize([e.metrics]) for e in evals}
     info = {
-        "model": str(Path(model_dir).resolve()),
+        "model": str(model_dir) if str(model_dir) == "analytic" else str(Path(model_dir).resolve()),
         "images": {e.name: len(e.files) for e in evals},
         "held out": {e.name: e.held_out for e in evals},
     }
+    if answered:
+        info[ANSWERED] = answered
     content = report.metrics_json(summaries, info)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")

@@ -33,7 +33,8 @@ def decoded_ids(gray: np.ndarray, detector: cv2.aruco.ArucoDetector) -> list[int
     return [] if ids is None else sorted({int(i) for i in ids.ravel()})
 
 
-def _precise_detector() -> cv2.aruco.ArucoDetector:
+def precise_aruco_detector() -> cv2.aruco.ArucoDetector:
+    """The detector for marker geometry: DICT_5X5_1000 with sub-pixel corner refinement."""
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARY), params)
@@ -46,7 +47,7 @@ def find_markers(obstacles: tuple[Obstacle, ...] | list[Obstacle]) -> list[Marke
     reported on the opposite face, which is the one seen from the field and shows it
     mirrored (spec §6.4).
     """
-    detector = _precise_detector()
+    detector = precise_aruco_detector()
     found: list[Marker] = []
     for ob in obstacles:
         tex = ob.look.texture

@@ -1,0 +1,250 @@
+"""The marker baselines (analytic PnP, learnt marker map, random forest), the perturbations,
+and `simtwo-bridge compare`, on renders of the bundled scene."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+import scenes
+from bridge.cli import main
+from estimator.baselines import (
+    BaselineError,
+    analytic,
+    load_baseline,
+    load_estimator,
+    observe,
+    save_baseline,
+    train_baseline,
+)
+from estimator.dataset import open_dataset
+from estimator.perturb import perturb_all, shifted_markers, standard
+from estimator.pnp import camera_in_world, camera_mount, robot_pose
+from scenes import Pose2D
+
+SIZE = (224, 168)
+# Poses where the camera sees floor markers up close, and one facing a wall's markers.
+POSES = [Pose2D(0.1, 0.05, 0.3), Pose2D(-0.4, 0.2, 2.5), Pose2D(0.5, -0.3, -1.2),
+         Pose2D(-0.2, -0.35, math.pi), Pose2D(0.3, 0.3, 1.4)]  # fmt: skip
+
+
+def _angle(a: float, b: float) -> float:
+    return abs(math.degrees(math.remainder(a - b, math.tau)))
+
+
+@pytest.fixture(scope="module")
+def renders(bundled: scenes.Scene) -> list[np.ndarray]:
+    with scenes.World(bundled, width=640, height=480, attitude="rest") as world:
+        return [world.render(p) for p in POSES]
+
+
+@pytest.fixture(scope="module")
+def marked(tmp_path_factory, bundled: scenes.Scene) -> Path:
+    """150 random poses over the middle of the field at 224×168, the robot at rest."""
+    from estimator.collect import collect
+    from estimator.freespace import free_space
+    from estimator.sampling import make_spec
+
+    out = tmp_path_factory.mktemp("marked")
+    space = free_space(bundled, bundled.camera.robot)
+    spec = make_spec(space, region=(-0.6, -0.4, 0.6, 0.4), random=150, seed=4)
+    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def learnt(marked: Path, bundled: scenes.Scene):
+    """Marker map and forest trained on `marked`, with its sightings and poses."""
+    ds = open_dataset(marked)
+    rows = ds.training_rows(None)
+    seen = observe(ds.folder, [r.file for r in rows], progress=False)
+    poses = np.array([(r.x, r.y, r.theta) for r in rows])
+    built = {m: train_baseline(m, bundled, "rest", SIZE, seen, poses, trees=30)
+             for m in ("marker-map", "forest")}  # fmt: skip
+    return built, seen, poses
+
+
+def test_the_camera_mount_inverts(bundled: scenes.Scene) -> None:
+    mount = camera_mount(bundled, "rest")
+    for p in POSES:
+        back, rise, tilt = robot_pose(camera_in_world(p, mount), mount)
+        assert (back.x, back.y) == pytest.approx((p.x, p.y), abs=1e-9)
+        assert _angle(back.theta, p.theta) < 1e-7 and rise < 1e-9 and tilt < 1e-6
+    # The AGV's camera looks forward and down about 29.5° from 118 mm up (docs/benchmarks.md).
+    axis = mount.rotation[:, 2]
+    assert math.degrees(math.asin(-axis[2])) == pytest.approx(29.5, abs=0.2)
+    assert mount.position[2] == pytest.approx(0.1179, abs=5e-4)
+
+
+@pytest.mark.parametrize("fusion", ["joint", "mean"])
+def test_analytic_recovers_rendered_poses(bundled, renders, fusion: str) -> None:
+    b = analytic(bundled, "rest", fusion)
+    answered = 0
+    for p, rgb in zip(POSES, renders, strict=True):
+        est = b.predict(rgb)
+        if est.ambiguous:
+            continue
+        answered += 1
+        # SimTwo's 640×480 frame. One marker: within 1 cm and 2°. Several: 2 mm and 0.2°
+        # when solved jointly, 3 mm and 0.3° when averaged.
+        if est.markers == 1:
+            tol_m, tol_deg = 0.01, 2.0
+        else:
+            tol_m, tol_deg = (0.002, 0.2) if fusion == "joint" else (0.003, 0.3)
+        assert math.hypot(est.x - p.x, est.y - p.y) < tol_m, (p, est)
+        assert _angle(est.theta, p.theta) < tol_deg, (p, est)
+    assert answered >= 4
+    # The same view shrunk to the datasets' 224×168: the camera matrix follows the size.
+    small = cv2.resize(renders[0], SIZE, interpolation=cv2.INTER_AREA)
+    [pose] = b.predict_batch([small])
+    assert math.hypot(pose[0] - POSES[0].x, pose[1] - POSES[0].y) < 0.03
+
+
+def test_an_image_without_markers_gets_no_pose(bundled) -> None:
+    b = analytic(bundled)
+    blank = np.full((168, 224, 3), 200, np.uint8)
+    est = b.predict(blank)
+    assert est.ambiguous and est.markers == 0
+    assert np.isnan(b.predict_batch([blank])).all()
+    with pytest.raises(ValueError, match="RGB uint8"):
+        b.predict(np.zeros((168, 224), np.uint8))
+
+
+def test_the_learnt_map_finds_the_markers_and_localizes(bundled, learnt, renders) -> None:
+    built, _, _ = learnt
+    b = built["marker-map"]
+    true = {m.id: np.asarray(m.corners) for m in bundled.markers if not m.mirrored}
+    assert len(b.corners) >= 5
+    misses = {i: np.linalg.norm(c - true[i], axis=1) for i, c in b.corners.items()}
+    # Triangulated from 150 images of 224×168: corners within 3 mm of the scene's (median),
+    # and within 1 cm for every marker seen at least 10 times.
+    assert np.median(np.concatenate(list(misses.values()))) < 0.003
+    for marker_id, miss in misses.items():
+        if b.info["sightings"][str(marker_id)] >= 10:
+            assert miss.max() < 0.01, marker_id
+    errs = []
+    for p, rgb in zip(POSES, renders, strict=True):
+        est = b.predict(rgb)
+        if not est.ambiguous:
+            errs.append(math.hypot(est.x - p.x, est.y - p.y))
+    assert errs and np.median(errs) < 0.02
+
+
+def test_the_forest_trains_predicts_and_round_trips(learnt, marked, tmp_path) -> None:
+    built, seen, poses = learnt
+    forest = built["forest"]
+    pred = forest.locate_all(seen, SIZE)
+    answered = np.isfinite(pred).all(axis=1)
+    assert answered.mean() > 0.5
+    # on its own training images a forest is close; across 1.2 m × 0.8 m, within 10 cm
+    err = np.hypot(*(pred[answered, :2] - poses[answered, :2]).T)
+    assert np.median(err) < 0.1
+    assert np.all(np.abs(pred[answered, 2]) <= math.pi)
+    folder = save_baseline(tmp_path / "forest", forest)
+    again = load_baseline(folder)
+    np.testing.assert_allclose(again.locate_all(seen[:10], SIZE), pred[:10])
+    # The file is checked before it is opened.
+    data = (folder / "forest.skops").read_bytes()
+    (folder / "forest.skops").write_bytes(data[:-10])
+    with pytest.raises(BaselineError, match="SHA-256"):
+        load_baseline(folder)
+
+
+def test_bad_baseline_directories_are_refused(bundled, tmp_path) -> None:
+    folder = save_baseline(tmp_path / "a", analytic(bundled))
+    assert np.allclose(load_baseline(folder).corners[0], analytic(bundled).corners[0])
+    info = json.loads((folder / "baseline.json").read_text())
+    info["mount"]["rotation"] = [[1, 0], [0, 1]]
+    (folder / "baseline.json").write_text(json.dumps(info))
+    with pytest.raises(BaselineError, match='bad "mount" field'):
+        load_baseline(folder)
+    (folder / "baseline.json").write_text("{")
+    with pytest.raises(BaselineError, match="not readable as JSON"):
+        load_baseline(folder)
+    with pytest.raises(BaselineError, match="missing"):
+        load_baseline(tmp_path)
+
+
+def test_estimators_are_chosen_by_name(bundled, tmp_path) -> None:
+    from estimator.inference import BUNDLED_MODEL, PoseEstimator
+
+    assert load_estimator("analytic", bundled).method == "analytic"
+    folder = save_baseline(tmp_path / "a", analytic(bundled, fusion="mean"))
+    assert load_estimator(folder).fusion == "mean"
+    assert isinstance(load_estimator(BUNDLED_MODEL, bundled), PoseEstimator)
+
+
+def test_the_bridge_serves_the_analytic_baseline(bundled) -> None:
+    from bridge.service import PoseService
+
+    service = PoseService.open("analytic")
+    try:
+        assert service.estimator.attitude == "rest"
+        # Poses are rendered in the mirror at the baseline's input size and estimated.
+        rgb = service.world.render(POSES[0])
+        est = service.estimator.predict(rgb)
+        assert not est.ambiguous
+        assert math.hypot(est.x - POSES[0].x, est.y - POSES[0].y) < 0.02
+    finally:
+        service.close()
+
+
+def test_perturbations_are_deterministic(renders) -> None:
+    images = [renders[0], renders[1]]  # SimTwo-sized: blur σ is given at 640 px
+    for p in standard():
+        a, b = perturb_all(images, p, seed=7), perturb_all(images, p, seed=7)
+        for x, y, im in zip(a, b, images, strict=True):
+            assert x.shape == im.shape and x.dtype == np.uint8
+            np.testing.assert_array_equal(x, y)
+        assert any(not np.array_equal(x, im) for x, im in zip(a, images, strict=True)), p.name
+    noisy = next(p for p in standard() if p.name.startswith("noise"))
+    assert not np.array_equal(perturb_all(images, noisy, 7)[0], perturb_all(images, noisy, 8)[0])
+    # An image's copy does not depend on the other images perturbed with it.
+    other = np.zeros_like(images[1])
+    np.testing.assert_array_equal(perturb_all(images, noisy, 7)[0],
+                                  perturb_all([images[0], other], noisy, 7)[0])  # fmt: skip
+
+
+def test_shifted_markers_move_within_their_plane(bundled) -> None:
+    corners = analytic(bundled).corners
+    a, b = shifted_markers(corners, 0.005, 1), shifted_markers(corners, 0.005, 1)
+    for marker_id, c in corners.items():
+        np.testing.assert_array_equal(a[marker_id], b[marker_id])
+        d = a[marker_id] - c
+        np.testing.assert_allclose(d, d[:1].repeat(4, axis=0), atol=1e-12)  # rigidly
+        normal = np.cross(c[1] - c[0], c[3] - c[0])
+        assert abs(d[0] @ normal) / np.linalg.norm(normal) < 1e-12  # in the marker's plane
+        assert np.abs(d[0]).max() <= 0.005 * math.sqrt(2) + 1e-12
+
+
+def test_compare_runs_every_method_on_the_same_images(marked, model_dir, tmp_path, capsys):
+    out = tmp_path / "cmp"
+    args = ["compare", str(marked), str(marked), "--model", str(model_dir), "--out", str(out),
+            "--repeats", "2", "--trees", "10", "--robust-images", "12", "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "| analytic (joint) | measured | 2 |" in printed
+    content = json.loads((out / "comparison.json").read_text())
+    rows = {r["name"]: r for r in content["rows"]}
+    assert rows["paper: CNN (VGG16), Table 1"]["source"] == "reported"
+    assert rows["CNN, paper preset (VGG16)"]["source"] == "not measured"
+    for name in ("analytic (joint)", "marker-map (joint)", "forest"):
+        assert rows[name]["splits"] == 2 and len(rows[name]["answered"]) == 2
+        assert rows[name]["ms"] > 0 and rows[name]["mb"] > 0
+    [cnn] = [n for n in rows if n.startswith("CNN, default preset")]
+    assert rows[cnn]["splits"] == 1 and rows[cnn]["answered"] == [1.0]
+    assert content["common"]["images"] <= content["splits"][0]
+    robust = content["robustness"]
+    assert next(iter(robust)) == "clean" and "JPEG q=1" in robust
+    assert set(robust["clean"]) == set(rows) - {n for n in rows if rows[n]["source"] != "measured"}
+    assert "marker poses ±10 mm" in robust
+    assert (out / "robustness.png").stat().st_size > 0
+    # The first split's baselines are written, and evaluate scores them on their test images.
+    assert main(["evaluate", str(out / "marker-map"), str(marked), "--quiet",
+                 "--out", str(tmp_path / "ev")]) == 0  # fmt: skip
+    assert "held-out test images" in capsys.readouterr().out
