@@ -92,6 +92,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    "vgg16_torchvision for torchvision's own VGG16 weights)")  # fmt: skip
     t.add_argument("--finetune", type=int, nargs="?", const=2, default=None, metavar="BLOCKS",
                    help="also train the last BLOCKS backbone blocks (default 2)")  # fmt: skip
+    t.add_argument("--augment", type=int, metavar="COPIES",
+                   help="also train on COPIES perturbed copies of each training image "
+                   "(brightness, contrast, blur, noise, occlusion, JPEG; default 0)")  # fmt: skip
     t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
     t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
     t.add_argument("--epochs", type=int, help="at most this many epochs (default 200)")
@@ -175,6 +178,7 @@ def _train(args: argparse.Namespace) -> int:
         "tail_blocks": args.finetune,
         "loss": args.loss,
         "max_epochs": args.epochs,
+        "augment": args.augment,
         "batch_size": args.batch_size,
         "lr": args.lr,
         "seed": args.seed,

@@ -28,6 +28,7 @@ from estimator.dataset import MANIFEST, Dataset, DatasetError
 
 CACHE_DIR = "features"
 CACHE_FORMAT = 1
+AUGMENT_KIND = "perturb.augment v1"  # bump when `perturb.augment` changes
 BATCH = 8  # fastest per image for EfficientNet-Lite0 on 2 cores (field-notes.md)
 
 
@@ -44,15 +45,19 @@ class TrunkKey:
     weights_sha256: str
     input_size: tuple[int, int]
     tail_blocks: int
+    augment: tuple[int, int] | None = None  # (seed, copy) of `perturb.augment`; None: as is
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "backbone": self.backbone,
             "preprocessing": BACKBONES[self.backbone].preprocessing,
             "weights_sha256": self.weights_sha256,
             "input_size": list(self.input_size),
             "tail_blocks": self.tail_blocks,
         }
+        if self.augment is not None:  # (absent otherwise: earlier caches keep their keys)
+            d["augment"] = {"kind": AUGMENT_KIND, "seed": self.augment[0], "copy": self.augment[1]}
+        return d
 
 
 def file_sha256(path: Path) -> str:
@@ -143,7 +148,7 @@ def _extract(
     data_path, meta_path = folder / f"{name}.npy", folder / f"{name}.json"
     meta = _read_meta(meta_path)
     trunk = trunk.eval()
-    first = _batch_features(trunk, key, [dataset.folder / f for f in files[:1]])
+    first = _batch_features(trunk, key, [dataset.folder / f for f in files[:1]], 0)
     shape = (len(files), *first.shape[1:])
     done = int(meta.get("done", 0)) if data_path.is_file() else 0
     if done and tuple(np.load(data_path, mmap_mode="r").shape) != shape:
@@ -161,7 +166,7 @@ def _extract(
         for start in range(done, len(files), BATCH):
             batch = files[start : start + BATCH]
             arr[start : start + len(batch)] = _batch_features(
-                trunk, key, [dataset.folder / f for f in batch]
+                trunk, key, [dataset.folder / f for f in batch], start
             )
             arr.flush()
             _write_meta(meta_path, {**info, "done": start + len(batch), "complete": False})
@@ -171,9 +176,19 @@ def _extract(
 
 
 @torch.inference_mode()
-def _batch_features(trunk: torch.nn.Module, key: TrunkKey, paths: list[Path]) -> np.ndarray:
-    images = np.stack([load_image(p, key.input_size) for p in paths])
-    return trunk(preprocess(key.backbone, images)).numpy().astype(np.float16)
+def _batch_features(
+    trunk: torch.nn.Module, key: TrunkKey, paths: list[Path], start: int
+) -> np.ndarray:
+    """Features of the images at `paths`, rows `start`… of the entry (augmented copies draw
+    from a generator of their seed, copy and row, so a resumed extraction is the same)."""
+    images = [load_image(p, key.input_size) for p in paths]
+    if key.augment is not None:
+        from estimator.perturb import augment
+
+        seed, copy = key.augment
+        images = [augment(im, np.random.default_rng([seed, copy, start + i]))
+                  for i, im in enumerate(images)]  # fmt: skip
+    return trunk(preprocess(key.backbone, np.stack(images))).numpy().astype(np.float16)
 
 
 def _read_meta(path: Path) -> dict:

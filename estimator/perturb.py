@@ -113,6 +113,28 @@ def standard() -> list[Perturbation]:
     ]
 
 
+def augment(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A random mix of the suite's kinds of change, for training (`train --augment`): each of
+    brightness (±50), contrast (×0.6–1.5), blur (σ up to 2 px at 640), noise (σ up to 12) and
+    occlusion (10–35 % boxes) with probability 0.5, JPEG (quality 5–60) with 0.5, in an order
+    a camera would apply them. Strengths stop short of the suite's strongest, which test
+    what the network was not shown."""
+    out = rgb
+    if rng.random() < 0.5:
+        out = occlusion(float(rng.uniform(0.1, 0.35))).apply(out, rng)
+    if rng.random() < 0.5:
+        out = blur(float(rng.uniform(0.3, 2.0))).apply(out, rng)
+    if rng.random() < 0.5:
+        out = brightness(float(rng.uniform(-50, 50))).apply(out, rng)
+    if rng.random() < 0.5:
+        out = contrast(float(rng.uniform(0.6, 1.5))).apply(out, rng)
+    if rng.random() < 0.5:
+        out = noise(float(rng.uniform(1, 12))).apply(out, rng)
+    if rng.random() < 0.5:
+        out = jpeg(int(rng.integers(5, 61))).apply(out, rng)
+    return out
+
+
 def perturb_all(images: list[np.ndarray], p: Perturbation, seed: int) -> list[np.ndarray]:
     """`p` applied to each image; image i draws from its own generator (seed, i), so a copy
     does not depend on which other images are perturbed with it."""

@@ -41,6 +41,9 @@ class TrainConfig:
     of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
     backbone frozen.
+    augment: perturbed copies of every training image trained on besides the image itself
+    (``--augment``; `perturb.augment`: brightness, contrast, blur, noise, occlusion, JPEG),
+    their trunk features cached like the clean ones; validation and test images stay clean.
     init: a model directory whose tail and heads (and target coding) each repetition starts
     from instead of random weights (``--init``): a warm start, e.g. on re-rendered data. Its
     architecture must be this configuration's; see `init_config`.
@@ -68,6 +71,7 @@ class TrainConfig:
     tail_blocks: int = 0
     keep_ambiguous: bool | None = None
     standardize: bool = True
+    augment: int = 0
     init: str | None = None
 
     def __post_init__(self) -> None:
@@ -80,6 +84,8 @@ class TrainConfig:
             raise ValueError(f"repeats {self.repeats}: expected at least 1")
         if abs(sum(self.split) - 1) > 1e-9 or min(self.split) <= 0:
             raise ValueError(f"split {self.split}: expected three positive fractions summing to 1")
+        if self.augment < 0:
+            raise ValueError(f"augment {self.augment}: expected 0 or more copies")
         if self.tail_blocks and not self.joint:
             raise ValueError("fine-tuning trains one shared tail: it needs a joint head")
 
@@ -245,6 +251,14 @@ def train(
     log(f"{ds.folder}: {len(rows)} images; features of {config.backbone}")
     feats = torch.from_numpy(np.array(trunk_features(ds, files, trunk, key, progress=progress)))
     shape = tuple(feats.shape[1:])
+    copies = []
+    for c in range(config.augment):
+        copy_key = replace(key, augment=(config.seed, c))
+        log(f"features of perturbed copy {c + 1}/{config.augment}")
+        copies.append(torch.from_numpy(np.array(trunk_features(ds, files, trunk, copy_key,
+                                                               progress=progress))))  # fmt: skip
+    pool = torch.cat([feats, *copies]) if copies else feats  # row i + c·n: image i's copy c
+    pool_poses = np.tile(poses, (len(copies) + 1, 1))
     held = _held_out(config.init, files, log) if config.init is not None else None
     reps = []
     for r in range(config.repeats):
@@ -262,7 +276,9 @@ def train(
         fits = []
         for group in groups:
             desc = f"repeat {r + 1}/{config.repeats} {'+'.join(group)}"
-            fits.append(fit(heads, group, feats, poses, tr, va, config, desc, progress, seed))
+            tr_pool = np.concatenate([tr + c * len(files) for c in range(len(copies) + 1)])
+            fits.append(fit(heads, group, pool, pool_poses, tr_pool, va, config, desc, progress,
+                            seed))  # fmt: skip
         pred = predict_features(heads, feats[te])
         m = pose_metrics(poses[te], pred)
         log(

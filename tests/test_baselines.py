@@ -210,6 +210,17 @@ def test_perturbations_are_deterministic(renders) -> None:
                                   perturb_all([images[0], other], noisy, 7)[0])  # fmt: skip
 
 
+def test_training_augmentation_is_deterministic(renders) -> None:
+    from estimator.perturb import augment
+
+    im = renders[0]
+    a = augment(im, np.random.default_rng([0, 0, 5]))
+    np.testing.assert_array_equal(a, augment(im, np.random.default_rng([0, 0, 5])))
+    others = [augment(im, np.random.default_rng([0, 0, i])) for i in range(6)]
+    assert any(not np.array_equal(o, im) for o in others)
+    assert all(o.shape == im.shape and o.dtype == np.uint8 for o in others)
+
+
 def test_shifted_markers_move_within_their_plane(bundled) -> None:
     corners = analytic(bundled).corners
     a, b = shifted_markers(corners, 0.005, 1), shifted_markers(corners, 0.005, 1)

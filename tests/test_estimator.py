@@ -335,6 +335,27 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
     np.testing.assert_allclose(loaded.predict_batch([image])[0], rep.test_pred[0], atol=2e-3)
 
 
+def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path) -> None:
+    from estimator.features import CACHE_DIR
+
+    def entries() -> dict[str, dict]:
+        return {p.stem: json.loads(p.read_text()) for p in (tiny / CACHE_DIR).glob("*.json")}
+
+    before = entries()
+    config = resolve_config("default", augment=2, repeats=1, max_epochs=2)
+    result = train(tiny, config, progress=False, log=lambda _: None)
+    new = {name: m for name, m in entries().items() if name not in before}
+    copies = {m["key"]["augment"]["copy"]: name for name, m in new.items() if "augment" in m["key"]}
+    assert sorted(copies) == [0, 1]
+    assert all(m["complete"] and m["count"] == len(result.files) for m in new.values())
+    a, b = (np.load(tiny / CACHE_DIR / f"{copies[c]}.npy") for c in (0, 1))
+    assert not np.array_equal(a, b)  # two different copies
+    # The clean features are the entry a run without --augment uses; training again reads
+    # the copies back instead of computing them.
+    train(tiny, config, progress=False, log=lambda _: None)
+    assert entries().keys() == {**before, **new}.keys()
+
+
 def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> None:
     config = resolve_config("default", tail_blocks=1, repeats=1, max_epochs=6)
     first = save_training(train(tiny, config, progress=False, log=lambda _: None),
