@@ -224,17 +224,10 @@ def save_baseline(folder: str | Path, b: MarkerBaseline) -> Path:
 
 def load_baseline(folder: str | Path) -> MarkerBaseline:
     """The baseline in `folder`; BaselineError naming the file and field when it does not load."""
+    from estimator.modeldir import read_description
+
     path = Path(folder) / BASELINE
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise BaselineError(f"{path}: missing; {folder} is not a baseline directory") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise BaselineError(f"{path}: not readable as JSON: {e}") from e
-    if not isinstance(d, dict) or d.get("kind") != KIND:
-        raise BaselineError(f'{path}: not a {KIND} (no "kind": "{KIND}")')
-    if d.get("format") != FORMAT_VERSION:
-        raise BaselineError(f"{path}: format {d.get('format')!r}, expected {FORMAT_VERSION}")
+    d = read_description(path, KIND, FORMAT_VERSION, BaselineError, "baseline directory")
     field = "method"
     try:
         method = d["method"]

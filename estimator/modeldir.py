@@ -156,19 +156,28 @@ def read_info(folder: str | Path) -> dict[str, Any]:
     path = Path(folder) / INFO
     if not Path(folder).is_dir():
         raise ModelError(f"{folder}: no such model directory")
-    try:
-        info = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"{path}: missing; {folder} is not a model directory") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ModelError(f"{path}: not readable as JSON: {e}") from e
-    if not isinstance(info, dict) or info.get("kind") != KIND:
-        raise ModelError(f'{path}: not a {KIND} (no "kind": "{KIND}")')
-    if info.get("format") != FORMAT_VERSION:
-        raise ModelError(f"{path}: format {info.get('format')!r}, expected {FORMAT_VERSION}")
+    info = read_description(path, KIND, FORMAT_VERSION, ModelError, "model directory")
     if not isinstance(info.get("network"), dict):
         raise ModelError(f'{path}: no "network" section')
     return info
+
+
+def read_description(
+    path: Path, kind: str, version: int, error: type[ValueError], what: str
+) -> dict[str, Any]:
+    """A directory's JSON description, checked for its "kind" and "format"; `error` (naming
+    the file) when it is missing, unreadable or another kind. `what`: the directory's kind."""
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: missing; {path.parent} is not a {what}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise error(f"{path}: not readable as JSON: {e}") from e
+    if not isinstance(d, dict) or d.get("kind") != kind:
+        raise error(f'{path}: not a {kind} (no "kind": "{kind}")')
+    if d.get("format") != version:
+        raise error(f"{path}: format {d.get('format')!r}, expected {version}")
+    return d
 
 
 def load_model(folder: str | Path) -> LoadedModel:

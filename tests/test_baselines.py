@@ -259,3 +259,12 @@ def test_compare_runs_every_method_on_the_same_images(marked, model_dir, tmp_pat
     assert main(["evaluate", str(out / "marker-map"), str(marked), "--quiet",
                  "--out", str(tmp_path / "ev")]) == 0  # fmt: skip
     assert "held-out test images" in capsys.readouterr().out
+
+
+def test_the_sim_drives_with_the_analytic_baseline(tmp_path) -> None:
+    out = tmp_path / "sim"
+    status = main(["sim", "--model", "analytic", "--seconds", "2", "--out", str(out), "--quiet"])
+    assert status == 1  # two seconds do not finish the tour
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["estimates_accepted"] > 10
+    assert summary["errors"]["estimates"]["pos_mean"] < 0.02
