@@ -36,6 +36,7 @@ from estimator.baselines import (
     train_baseline,
 )
 from estimator.dataset import MANIFEST, Dataset, open_dataset
+from estimator.export import ONNX_FILE
 from estimator.features import file_sha256, load_image
 from estimator.metrics import (
     PoseMetrics,
@@ -221,7 +222,10 @@ def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
     est = PoseEstimator.load(model, scene.content_hash, runtime="onnx")
     preset = est.info.get("training", {}).get("config", {}).get("preset", "default")
     name = f"CNN, {preset} preset ({Path(model).name})"
-    return name, est, est.info.get("inference", {}).get("model_mb")
+    # The size of what runs: the whole network's ONNX graph (weights.pt leaves out the
+    # packaged backbone's tensors, so its size is not the model's).
+    graph = est.loaded.folder / ONNX_FILE
+    return name, est, graph.stat().st_size / 1e6 if graph.is_file() else None
 
 
 def _is_paper(est) -> bool:
@@ -375,6 +379,7 @@ def plot_robustness(robustness: dict, path: str | Path) -> Path:
                         fontsize=6, transform=ax.get_xaxis_transform())  # fmt: skip
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(ScalarFormatter())
     ax.set_xticks(range(len(names)), names, rotation=40, ha="right", fontsize=8)
     ax.set_ylabel("mean position error [mm]")
     ax.set_title("Robustness: position error under perturbations (share answered above)",
