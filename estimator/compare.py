@@ -185,9 +185,14 @@ def compare(
     held = {}
     for h in heldout:
         held[Path(h).name] = _heldout(h, methods, progress)
-    robust_idx = tests[0][:robust_images]
-    robust_imgs = images[: len(robust_idx)] if images is not None else _images(
-        ds, [files[i] for i in robust_idx], progress)  # fmt: skip
+    # A random sample of the test part: its order is the files' (rows of the field), so the
+    # first images would all lie at one end of it.
+    pick = np.sort(np.random.default_rng(seed).permutation(len(tests[0]))[:robust_images])
+    robust_idx = tests[0][pick]
+    if images is not None:
+        robust_imgs = [images[i] for i in pick]
+    else:
+        robust_imgs = _images(ds, [files[i] for i in robust_idx], progress)
     robustness, _ = _robustness(methods, robust_imgs, poses[robust_idx], seed, progress)
     robustness.update(_marker_errors(methods[0].baseline, [seen[i] for i in robust_idx],
                                      poses[robust_idx], size, seed))  # fmt: skip
