@@ -13,10 +13,13 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from estimator.pnp import Mount, Sighting, camera_in_world
+from estimator.pnp import Mount, Sighting, camera_in_world, marker_frame, square
 from scenes import Pose2D
 
 MIN_SIGHTINGS = 3
+# Corners further from the best-fitting square than this share of its edge (RMS) are not one
+# marker: a decoding error that happened to repeat (a real marker fits within 4 %).
+MAX_SQUARE_MISFIT = 0.06
 # A sighting whose corners miss the first triangulation by more than this many times the
 # median miss (and by at least 1 px) is a bad detection, left out of the second solve.
 OUTLIER_FACTOR = 3.0
@@ -29,7 +32,8 @@ def learn_map(
 ) -> tuple[dict[int, np.ndarray], dict[int, int]]:
     """Marker corners (id → 4×3, world m) triangulated from images with known robot poses,
     and how many sightings each rests on. Markers seen fewer than MIN_SIGHTINGS times are left
-    out. `k` is the camera matrix of the images (OpenCV convention)."""
+    out, and so are those whose corners do not form a square (MAX_SQUARE_MISFIT). `k` is the
+    camera matrix of the images (OpenCV convention)."""
     views: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
     for pose, sightings in observations:
         p = k @ np.linalg.inv(camera_in_world(pose, mount))[:3]  # world → pixels, 3×4
@@ -45,6 +49,8 @@ def learn_map(
         if keep.sum() >= MIN_SIGHTINGS and not keep.all():
             seen = [v for v, k_ in zip(seen, keep, strict=True) if k_]
             points = _triangulate(seen)
+        if _square_misfit(points) > MAX_SQUARE_MISFIT:
+            continue
         corners[marker_id], counts[marker_id] = points, len(seen)
     return dict(sorted(corners.items())), dict(sorted(counts.items()))
 
@@ -71,3 +77,10 @@ def _reprojection(p: np.ndarray, uv: np.ndarray, points: np.ndarray) -> float:
     """RMS pixel distance between the corners seen and `points` projected by `p`."""
     h = np.c_[points, np.ones(4)] @ p.T
     return float(np.sqrt(np.mean(np.sum((h[:, :2] / h[:, 2:] - uv) ** 2, axis=1))))
+
+
+def _square_misfit(points: np.ndarray) -> float:
+    """RMS distance of 4 corners from the square fitted to them, as a share of its edge."""
+    frame, size = marker_frame(points)
+    fitted = square(size) @ frame[:3, :3].T + frame[:3, 3]
+    return float(np.sqrt(np.mean(np.sum((fitted - points) ** 2, axis=1)))) / size

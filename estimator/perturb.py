@@ -65,8 +65,8 @@ def contrast(factor: float) -> Perturbation:
 
 
 def jpeg(quality: int) -> Perturbation:
-    """JPEG compression at `quality` (1–100), as SimTwo's camera stream compresses frames
-    (its shipped setting is 1)."""
+    """JPEG compression at `quality` (1–100), as SimTwo's UDP camera mode compresses frames
+    (every shipped configuration sets 1; its ZeroMQ stream is lossless)."""
 
     def apply(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         ok, data = cv2.imencode(".jpg", rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])

@@ -135,6 +135,31 @@ def test_the_learnt_map_finds_the_markers_and_localizes(bundled, learnt, renders
     assert errs and np.median(errs) < 0.02
 
 
+def test_the_map_learner_triangulates_squares_and_drops_the_rest(bundled) -> None:
+    from estimator.marker_map import learn_map
+    from estimator.pnp import Sighting, square
+
+    mount = camera_mount(bundled, "rest")
+    k = scenes.CameraModel(focal_length=30.0).resized(*SIZE).intrinsics()
+    flat = square(0.06) + np.array([0.6, 0.0, 0.001])  # a marker on the floor ahead
+    skewed = flat + np.array([[0.0, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.0],
+                              [0.0, 0.0, 0.0]]) + np.array([0.0, 0.2, 0.0])  # fmt: skip
+    poses = [Pose2D(x, y, t) for x in (0.0, 0.1, 0.2) for y in (-0.1, 0.1) for t in (-0.1, 0.1)]
+    observations = []
+    for pose in poses:
+        cv_world = np.linalg.inv(camera_in_world(pose, mount))
+        seen = []
+        for marker_id, c in ((7, flat), (9, skewed)):
+            h = (np.c_[c, np.ones(4)] @ cv_world.T)[:, :3] @ k.T
+            seen.append(Sighting(marker_id, h[:, :2] / h[:, 2:]))
+        observations.append((pose, seen))
+    corners, counts = learn_map(observations, k, mount)
+    assert list(corners) == [7] and counts == {7: len(poses)}  # the skewed one is not a marker
+    np.testing.assert_allclose(corners[7], flat, atol=1e-6)
+    # Seen fewer than three times: left out.
+    assert learn_map(observations[:2], k, mount)[0] == {}
+
+
 def test_the_forest_trains_predicts_and_round_trips(learnt, marked, tmp_path) -> None:
     built, seen, poses = learnt
     forest = built["forest"]
