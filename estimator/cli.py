@@ -156,12 +156,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--route", type=Path,
                    help="also drive this route (TOML) in the Python sim with each model and the "
                    "analytic baseline, behind the pose filter")  # fmt: skip
-    c.add_argument(
-        "--robust-images",
-        type=int,
-        default=300,
-        help="first-split test images to perturb, drawn at random (default 300)",
-    )
+    c.add_argument("--robust-images", type=int, default=300, metavar="N",
+                   help="first-split test images to perturb, drawn at random "
+                   "(default 300)")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bars")
     c.set_defaults(func=_compare)
 
