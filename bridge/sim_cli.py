@@ -56,6 +56,7 @@ def _sim(args: argparse.Namespace) -> int:
     from bridge.drive import bridge_source, drive_route, local_source
     from bridge.route import load_route
     from bridge.sim import CameraPublisher, Sim
+    from estimator.baselines import is_baseline, load_estimator
     from estimator.inference import BUNDLED_MODEL
 
     scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
@@ -64,20 +65,23 @@ def _sim(args: argparse.Namespace) -> int:
     route = load_route(args.route or scene.folder / ROUTES / "tour.toml")
     client = None
     noise = None
-    if args.model is not None:
-        from bridge.ekf import noise_for_model
-        from estimator.baselines import is_baseline, load_estimator
-        from estimator.modeldir import read_info
-
-        if is_baseline(args.model):
-            info = load_estimator(args.model, scene).info
-        else:
-            info = read_info(args.model)
-        noise = noise_for_model(info.get("metrics", {}))
+    estimator = None
     if args.estimator == "local":
         if args.model is None:
             raise ValueError(f"--estimator local needs --model MODEL_DIR for {scene.folder}")
         estimator = load_estimator(args.model, scene, runtime="onnx")
+    if args.model is not None:
+        from bridge.ekf import noise_for_model
+        from estimator.modeldir import read_info
+
+        if estimator is not None:
+            info = estimator.info
+        elif is_baseline(args.model):
+            info = load_estimator(args.model, scene).info
+        else:
+            info = read_info(args.model)  # no need to load a network the bridge runs
+        noise = noise_for_model(info.get("metrics", {}))
+    if estimator is not None:
         source = local_source(estimator)
         size = estimator.input_size
     elif args.estimator.startswith(("udp://", "tcp://")):

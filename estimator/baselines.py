@@ -96,21 +96,19 @@ class MarkerBaseline:
     def locate(self, sightings: list[Sighting], size: tuple[int, int]) -> np.ndarray:
         """(x m, y m, θ rad) from the markers seen in an image of `size` (w, h); NaN when
         they do not give one."""
-        k = self.camera_matrix(*size)
-        if self.method == "forest":
-            if not any(s.id in self.sizes for s in sightings):
-                return np.full(3, np.nan)
-            return forest_poses(self.forest, marker_features(sightings, self.ids, self.sizes, k))[0]
-        pose = locate(sightings, self.corners, k, self.mount, self.fusion)
-        return np.full(3, np.nan) if pose is None else np.array([pose.x, pose.y, pose.theta])
+        return self.locate_all([sightings], size)[0]
 
     def locate_all(self, sightings: Sequence[list[Sighting]], size: tuple[int, int]) -> np.ndarray:
-        """`locate` for many images of one size at once: (N, 3), NaN rows where none."""
-        if self.method != "forest":
-            out = [self.locate(s, size) for s in sightings]
-            return np.array(out, dtype=np.float64).reshape(-1, 3)
+        """`locate` for many images of one size at once (a forest predicts them in one
+        batch): (N, 3), NaN rows where none."""
         k = self.camera_matrix(*size)
         poses = np.full((len(sightings), 3), np.nan)
+        if self.method != "forest":
+            for i, seen in enumerate(sightings):
+                pose = locate(seen, self.corners, k, self.mount, self.fusion)
+                if pose is not None:
+                    poses[i] = pose.x, pose.y, pose.theta
+            return poses
         shown = [i for i, sl in enumerate(sightings) if any(s.id in self.sizes for s in sl)]
         if shown:
             rows = np.stack([marker_features(sightings[i], self.ids, self.sizes, k) for i in shown])

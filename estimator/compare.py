@@ -133,15 +133,15 @@ def compare(
     tests = _test_parts(ds, files, cnns, repeats, seed)
     result_rows: dict[str, Row] = {}
     first: dict[str, np.ndarray] = {}  # first split's predictions per method
-    methods: list[Method] = []
+    baselines: list[Method] = []  # the first split's
     for r, test in enumerate(tests):
         train = np.setdiff1d(np.arange(len(files)), test)
         split = [
-            _marker_method(analytic(scene, attitude), None),
+            _marker_method(analytic(scene, attitude)),
             _marker_method(train_baseline("marker-map", scene, attitude, size,
-                                          [seen[i] for i in train], poses[train]), None),
+                                          [seen[i] for i in train], poses[train])),
             _marker_method(train_baseline("forest", scene, attitude, size, [seen[i] for i in train],
-                                          poses[train], seed=seed + r, trees=trees), None),
+                                          poses[train], seed=seed + r, trees=trees)),
         ]  # fmt: skip
         log(f"split {r + 1}/{len(tests)}: {len(train)} images to learn from, {len(test)} to test")
         for m in split:
@@ -150,7 +150,8 @@ def compare(
             if r == 0:
                 first[m.name] = pred
         if r == 0:
-            methods += split
+            baselines = split
+    methods = list(baselines)
     images = None
     for name, est, mb in cnns:
         if images is None:
@@ -160,7 +161,7 @@ def compare(
         pred = _batched(m.predict, images)
         _score(result_rows, name, poses[tests[0]], pred)
         first[name] = pred
-    for m in methods[:3]:
+    for m in baselines:
         b = m.baseline
         b.info["metrics"] = {"mean": _medians(poses[tests[0]], first[m.name])}
         b.info["dataset"] = {"path": str(ds.folder.resolve()),
@@ -169,7 +170,8 @@ def compare(
         test_files = [files[i] for i in tests[0]]
         (folder / "split.json").write_text(json.dumps({"test": test_files}) + "\n")
         m.mb = sum(p.stat().st_size for p in folder.iterdir()) / 1e6
-    timing_images = _images(ds, [files[i] for i in tests[0][:20]], False)
+    timing_images = images[:20] if images is not None else _images(
+        ds, [files[i] for i in tests[0][:20]], False)  # fmt: skip
     for m in methods:
         row = result_rows[m.name]
         row.ms, row.mb = _time(m.predict, timing_images), m.mb
@@ -180,7 +182,7 @@ def compare(
                               "--weights FILE, then --model"))  # fmt: skip
     table_rows += list(result_rows.values())
     if route is not None:
-        table_rows += _route_rows(scene, route, cnns, methods[:1], progress, log)
+        table_rows += _route_rows(scene, route, cnns, baselines[:1], progress, log)
     common = _common(first, poses[tests[0]])
     held = {}
     for h in heldout:
@@ -193,9 +195,11 @@ def compare(
         robust_imgs = [images[i] for i in pick]
     else:
         robust_imgs = _images(ds, [files[i] for i in robust_idx], progress)
-    robustness, _ = _robustness(methods, robust_imgs, poses[robust_idx], seed, progress)
-    robustness.update(_marker_errors(methods[0].baseline, [seen[i] for i in robust_idx],
-                                     poses[robust_idx], size, seed))  # fmt: skip
+    clean = {name: pred[pick] for name, pred in first.items()}
+    robustness = _robustness(methods, robust_imgs, poses[robust_idx], clean, seed, progress)
+    robustness.update(_marker_errors(baselines[0].baseline, [seen[i] for i in robust_idx],
+                                     poses[robust_idx], clean[baselines[0].name], size,
+                                     seed))  # fmt: skip
     content = {
         "dataset": str(ds.folder.resolve()),
         "images": len(files),
@@ -217,8 +221,8 @@ def compare(
 # --- the methods ---------------------------------------------------------------------------
 
 
-def _marker_method(b: MarkerBaseline, mb: float | None) -> Method:
-    return Method(b.name, b.predict_batch, mb, b)
+def _marker_method(b: MarkerBaseline) -> Method:
+    return Method(b.name, b.predict_batch, None, b)  # its size is known once it is saved
 
 
 def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
@@ -332,10 +336,15 @@ def _errors(true: np.ndarray, pred: np.ndarray, clean: np.ndarray) -> dict[str, 
 
 
 def _robustness(
-    methods: list[Method], images: list[np.ndarray], true: np.ndarray, seed: int, progress: bool
-) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, np.ndarray]]:
-    """Per perturbation ("clean" first), per method: `_errors`; and the clean predictions."""
-    clean = {m.name: _batched(m.predict, images) for m in methods}
+    methods: list[Method],
+    images: list[np.ndarray],
+    true: np.ndarray,
+    clean: dict[str, np.ndarray],
+    seed: int,
+    progress: bool,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Per perturbation ("clean" first), per method: `_errors`. `clean`: each method's poses
+    of the unperturbed `images`."""
     out = {"clean": {m.name: _errors(true, clean[m.name], clean[m.name]) for m in methods}}
     suite = standard()
     bar = tqdm(suite, desc="robustness", unit="perturbation", disable=not progress, leave=False)
@@ -343,16 +352,21 @@ def _robustness(
         imgs = perturb_all(images, p, seed)
         out[p.name] = {m.name: _errors(true, _batched(m.predict, imgs), clean[m.name])
                        for m in methods}  # fmt: skip
-    return out, clean
+    return out
 
 
 def _marker_errors(
-    b: MarkerBaseline, seen: list[list[Sighting]], true: np.ndarray, size, seed: int
+    b: MarkerBaseline,
+    seen: list[list[Sighting]],
+    true: np.ndarray,
+    clean: np.ndarray,
+    size: tuple[int, int],
+    seed: int,
 ) -> dict[str, dict[str, dict[str, float]]]:
-    """The analytic baseline with its marker map off by ±2, ±5, ±10 mm."""
+    """The analytic baseline with its marker map off by ±2, ±5, ±10 mm; `clean`: its poses
+    with the exact map."""
     out = {}
     exact = b.corners
-    clean = b.locate_all(seen, size)
     try:
         for e in MARKER_ERRORS_M:
             b.corners = shifted_markers(exact, e, seed)

@@ -59,7 +59,7 @@ def evaluate_dataset(
 ) -> Evaluation:
     """The model's poses on a dataset's images, against their labels."""
     ds = open_dataset(dataset)
-    files, held_out = _files(loaded, ds, keep_ambiguous)
+    files, held_out = _files(loaded.folder, loaded.info, ds, keep_ambiguous)
     if not files:
         raise DatasetError(f"{ds.folder}: no usable images to evaluate on")
     by_file = {r.file: r for r in ds.rows}
@@ -70,10 +70,15 @@ def evaluate_dataset(
     return Evaluation(ds.folder.name, ds, files, held_out, true, pred, pose_metrics(true, pred))
 
 
-def _files(loaded: LoadedModel, ds: Dataset, keep_ambiguous: bool | None) -> tuple[list[str], bool]:
-    trained = loaded.info.get("dataset", {}).get("manifest_sha256")
+def _files(
+    folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None
+) -> tuple[list[str], bool]:
+    """The images to evaluate a model (or baseline) directory on, and whether they are its
+    held-out test images: on its training dataset the ones its split.json names, else every
+    usable image. `info`: its description (model.json or baseline.json's ``info``)."""
+    trained = info.get("dataset", {}).get("manifest_sha256")
     if trained is not None and trained == file_sha256(ds.folder / MANIFEST):
-        path = loaded.folder / SPLIT
+        path = folder / SPLIT
         try:
             test = json.loads(path.read_text())["test"]
         except (OSError, ValueError, KeyError, TypeError) as e:
@@ -103,16 +108,7 @@ def evaluate_baseline(
     learnt from that dataset (`simtwo-bridge compare` writes them), else every usable image.
     Metrics are over the images it gives a pose for; returns them and that share."""
     ds = open_dataset(dataset)
-    trained = b.info.get("dataset", {}).get("manifest_sha256")
-    held_out = trained is not None and trained == file_sha256(ds.folder / MANIFEST)
-    if held_out:
-        path = Path(folder) / SPLIT
-        try:
-            files = [str(f) for f in json.loads(path.read_text())["test"]]
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise ValueError(f"{path}: unreadable ({e!r}); it names the test images") from e
-    else:
-        files = [r.file for r in ds.training_rows(keep_ambiguous)]
+    files, held_out = _files(Path(folder), b.info, ds, keep_ambiguous)
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
