@@ -109,6 +109,7 @@ def _dataset_info(result: TrainResult) -> dict:
         "image": ds.info.get("image"),
         "camera": ds.info.get("camera"),
         "attitude": ds.info.get("attitude", "placed"),  # how the robot stood in the renders
+        "sampling": ds.info.get("sampling"),  # what its file names stand for (see _held_out)
         "images_used": len(result.files),
         "keep_ambiguous": result.config.keep_ambiguous,
     }

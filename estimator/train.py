@@ -259,7 +259,7 @@ def train(
                                                                progress=progress))))  # fmt: skip
     pool = torch.cat([feats, *copies]) if copies else feats  # row i + c·n: image i's copy c
     pool_poses = np.tile(poses, (len(copies) + 1, 1))
-    held = _held_out(config.init, files, log) if config.init is not None else None
+    held = _held_out(config.init, ds, files, log) if config.init is not None else None
     reps = []
     for r in range(config.repeats):
         seed = config.seed + r
@@ -290,10 +290,23 @@ def train(
     return TrainResult(config, ds, files, poses, trunk, key, reps)
 
 
-def _held_out(model_dir: str, files: list[str], log: Callable[[str], None]) -> np.ndarray | None:
+def _held_out(
+    model_dir: str, ds: Dataset, files: list[str], log: Callable[[str], None]
+) -> np.ndarray | None:
     """Which of `files` the model in `model_dir` was tested on (its split.json), as a mask;
     None when it was tested on none of them. A warm start keeps those images out of training:
-    otherwise its test part would hold images its model learnt (or their re-renders)."""
+    otherwise its test part would hold images its model learnt (or their re-renders).
+
+    File names stand for grid indices, so they name the same poses only in datasets of the
+    same sampling spec (a re-render at another attitude, say); on another grid they do not,
+    and the splits are random."""
+    from estimator.modeldir import read_info
+
+    theirs = read_info(model_dir).get("dataset", {}).get("sampling")
+    if theirs is not None and theirs != ds.info.get("sampling"):
+        log(f"{model_dir} learnt another sampling of the field, so its test images are not "
+            "these: random splits, whose test part may hold poses it learnt")  # fmt: skip
+        return None
     path = Path(model_dir) / "split.json"
     try:
         tested = set(json.loads(path.read_text())["test"])

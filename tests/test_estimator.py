@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
+import shutil
 import threading
 import time
 from dataclasses import asdict, replace
@@ -382,6 +383,26 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
     assert main([*base, "--finetune", "2", "--out", str(tmp_path / "bad")]) == 2
     assert "tail_blocks 2 differs from the 1 of" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_warm_start_on_another_grid_does_not_trust_file_names(
+    tiny: Path, model_dir: Path, tmp_path
+) -> None:
+    from estimator.train import _held_out
+
+    files = [r.file for r in open_dataset(tiny).training_rows()]
+    logged: list[str] = []
+    same = _held_out(str(model_dir), open_dataset(tiny), files, logged.append)
+    tested = json.loads((model_dir / "split.json").read_text())["test"]
+    assert same is not None and sorted(np.array(files)[same]) == sorted(tested)
+    # The same file names on a grid of another spacing are other poses.
+    other = tmp_path / "other"
+    shutil.copytree(tiny, other, ignore=shutil.ignore_patterns("features"))
+    info = json.loads((other / "dataset.json").read_text())
+    info["sampling"]["grid"] *= 2
+    (other / "dataset.json").write_text(json.dumps(info))
+    assert _held_out(str(model_dir), open_dataset(other), files, logged.append) is None
+    assert "another sampling" in logged[-1]
 
 
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
