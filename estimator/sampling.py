@@ -64,6 +64,13 @@ class SamplingSpec:
             shard=tuple(d["shard"]) if d.get("shard") else None,
         )
 
+    def names_poses_as(self, other: SamplingSpec) -> bool:
+        """Whether a file name stands for the same pose in both specs' datasets. Names are
+        grid indices (or draw numbers), so only the region, grid, headings and draws count:
+        a shard keeps its whole set's names, and a preset is only a label."""
+        fields = ("region", "grid", "rotations", "random", "seed")
+        return all(getattr(self, f) == getattr(other, f) for f in fields)
+
 
 @dataclass(frozen=True)
 class PoseJob:

@@ -298,12 +298,21 @@ def _held_out(
     otherwise its test part would hold images its model learnt (or their re-renders).
 
     File names stand for grid indices, so they name the same poses only in datasets of the
-    same sampling spec (a re-render at another attitude, say); on another grid they do not,
-    and the splits are random."""
+    same grid (a re-render at another attitude, say, or a shard; `names_poses_as`); on
+    another grid they do not, and the splits are random."""
     from estimator.modeldir import read_info
+    from estimator.sampling import SamplingSpec
 
     theirs = read_info(model_dir).get("dataset", {}).get("sampling")
-    if theirs is not None and theirs != ds.info.get("sampling"):
+    ours = ds.info.get("sampling")
+    try:
+        same = theirs is None or (ours is not None and SamplingSpec.from_json(theirs)
+                                  .names_poses_as(SamplingSpec.from_json(ours)))  # fmt: skip
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"the sampling specs of {Path(model_dir) / 'model.json'} and "
+                         f"{ds.folder / 'dataset.json'} are not readable ({e!r})"
+                         ) from e  # fmt: skip
+    if not same:
         log(f"{model_dir} learnt another sampling of the field, so its test images are not "
             "these: random splits, whose test part may hold poses it learnt")  # fmt: skip
         return None

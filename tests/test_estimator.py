@@ -403,6 +403,12 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     (other / "dataset.json").write_text(json.dumps(info))
     assert _held_out(str(model_dir), open_dataset(other), files, logged.append) is None
     assert "another sampling" in logged[-1]
+    # A shard of the same grid keeps its names, and so its poses.
+    info["sampling"]["grid"] /= 2
+    info["sampling"]["shard"] = [1, 2]
+    (other / "dataset.json").write_text(json.dumps(info))
+    shard = _held_out(str(model_dir), open_dataset(other), files, logged.append)
+    assert shard is not None and np.array_equal(shard, same)
 
 
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
