@@ -179,14 +179,15 @@ def weights_path(config: TrainConfig) -> Path:
 
 
 # What a warm start takes from its model: the configuration fields that fix the architecture.
+# tail_blocks may grow: the blocks added in front of the model's tail start from ImageNet.
 ARCHITECTURE = ("backbone", "weights", "input_size", "head", "targets", "joint", "tail_blocks")
 
 
 def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
     """The configuration of a warm start from `model_dir`: that model's training configuration
     with `overrides` (None values ignored) replacing what may change (epochs, learning rate,
-    seeds, repeats, loss, …) and `init` set; ValueError when an override would change the
-    architecture."""
+    seeds, repeats, loss, more fine-tuned blocks, …) and `init` set; ValueError when an
+    override would change the architecture otherwise."""
     from estimator.modeldir import read_info
 
     info = read_info(model_dir)
@@ -204,22 +205,36 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
                          f"to start from ({e!r})") from e  # fmt: skip
     given = {k: v for k, v in overrides.items() if v is not None}
     for k in ARCHITECTURE:
-        if k in given and given[k] != getattr(base, k):
+        deeper = k == "tail_blocks" and given.get(k, 0) > base.tail_blocks
+        if k in given and given[k] != getattr(base, k) and not deeper:
             raise ValueError(f"{k} {given[k]!r} differs from the {getattr(base, k)!r} of "
                              f"{model_dir}, which --init starts from")  # fmt: skip
     return replace(base, **given, init=str(model_dir))
 
 
-def _warm_heads(config: TrainConfig, key: TrunkKey) -> PoseHeads:
-    """The tail and heads of `config.init`, trainable, checked against this run's trunk."""
+def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -> PoseHeads:
+    """The tail and heads of `config.init`, trainable, checked against this run's trunk.
+
+    When this run fine-tunes more blocks than that model did, the blocks in front of its tail
+    are `backbone`'s (ImageNet) ones: its tail's input is then their output, as it was."""
     from estimator.modeldir import load_model
 
     loaded = load_model(config.init)
     theirs = loaded.info.get("trunk_key", {})
-    if theirs != key.to_dict():
+    k = int(theirs.get("tail_blocks", -1)) if isinstance(theirs, dict) else -1
+    if k < 0 or theirs != replace(key, tail_blocks=k).to_dict():
         raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
                          f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
     heads = copy.deepcopy(loaded.model.heads)
+    if config.tail_blocks > k:
+        tail = Tail(copy.deepcopy(backbone), config.tail_blocks)
+        if k:  # (a frozen model's conv head was the backbone's, as this copy's is)
+            for mine, learnt in zip(tail.blocks[config.tail_blocks - k :], heads.tail.blocks,
+                                    strict=True):  # fmt: skip
+                mine.load_state_dict(learnt.state_dict())
+            tail.conv_head.load_state_dict(heads.tail.conv_head.state_dict())
+            tail.bn.load_state_dict(heads.tail.bn.state_dict())
+        heads.tail = tail
     for p in heads.parameters():
         p.requires_grad_(True)
     return heads
@@ -269,7 +284,9 @@ def train(
             tr, va, te = _split_around(held, config.split, seed)
         torch.manual_seed(seed)
         if config.init is not None:
-            heads = _warm_heads(config, key)  # its coding too: the weights are fitted to it
+            heads = _warm_heads(
+                config, key, backbone
+            )  # its coding too: the weights are fitted to it
         else:
             heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]

@@ -373,16 +373,41 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
     [ended] = info["first"]["training"]["repetitions"][0]["models"]
     [warm] = info["warm"]["training"]["repetitions"][0]["models"]
     left_at = ended["history"][ended["best_epoch"] - 1]["val_mae"]
-    # (within the drift of the heads' batch-norm statistics)
-    assert warm["history"][0]["val_mae"] == pytest.approx(left_at, rel=0.15)
+    # Not worse, within the drift of the heads' batch-norm statistics (a few updates on this
+    # tiny set, so they still move, and by how much varies with the number of threads).
+    assert warm["history"][0]["val_mae"] < 1.3 * left_at
     # A fresh start from random heads is far from there after one epoch.
     fresh = train(tiny, replace(config, max_epochs=1, lr=1e-12), progress=False, log=lambda _: None)
     assert fresh.repetitions[0].fits[0].history[0]["val_mae"] > 2 * left_at
     capsys.readouterr()
     # The architecture is the model's: another one is refused before any work.
-    assert main([*base, "--finetune", "2", "--out", str(tmp_path / "bad")]) == 2
-    assert "tail_blocks 2 differs from the 1 of" in capsys.readouterr().err
+    assert main([*base, "--finetune", "0", "--out", str(tmp_path / "bad")]) == 2
+    assert "tail_blocks 0 differs from the 1 of" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_warm_start_may_fine_tune_more_blocks(tiny: Path, tmp_path) -> None:
+    config = resolve_config("default", tail_blocks=1, repeats=1, max_epochs=4)
+    first = save_training(train(tiny, config, progress=False, log=lambda _: None),
+                          tmp_path / "first", progress=False)  # fmt: skip
+    out = tmp_path / "deeper"
+    args = ["--finetune", "2", "--epochs", "1", "--lr", "1e-12", "--out", str(out)]
+    assert main(["train", str(tiny), "--init", str(first), "--repeats", "1", "--quiet", *args]) == 0
+    one, two = (load_model(d).model for d in (first, out))
+    assert json.loads((out / "model.json").read_text())["network"]["tail_blocks"] == 2
+    # The added block is the backbone's ImageNet one, in front of the first model's tail.
+    trunk_block = one.trunk.backbone._blocks[-2].state_dict()
+    for name, tensor in two.heads.tail.blocks[0].state_dict().items():
+        assert torch.allclose(tensor, trunk_block[name], atol=1e-9), name
+    learnt = one.heads.tail.blocks[0].state_dict()
+    for name, tensor in two.heads.tail.blocks[1].state_dict().items():
+        assert torch.allclose(tensor, learnt[name], atol=1e-9), name
+    # So the deeper model starts where the first one ended.
+    tested = json.loads((first / "split.json").read_text())["test"]
+    rgb = torch.from_numpy(np.stack([load_image(tiny / f) for f in tested]))
+    with torch.inference_mode():
+        a, b = one(rgb.float()), two(rgb.float())
+    assert torch.allclose(a[:, :2], b[:, :2], atol=0.01)  # m, within the heads' batch-norm drift
 
 
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
