@@ -1,7 +1,7 @@
 """The Python sim: real-time factor with and without the camera, and localization errors
 along the bundled scene's routes.
 
-Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S]
+Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S] [--starts N]
 
 Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
 voltages (physics and control loop only), then rendering the camera every control period at
@@ -10,7 +10,9 @@ onnxruntime). Routes: each file in the scene's routes/ driven with the model (de
 shipped one) through the pose filter; position and heading errors of odometry alone, the raw
 valid estimates and the filter against the true pose. --attitude: along the tour, the sim
 camera's attitude, and the raw estimates from it against renders at the same 2-D poses with
-the robot as placed and at rest.
+the robot as placed and at rest. --starts N drives each route N times, from its start and from
+N − 1 starts moved by up to 2 cm and 3° (seeded): the follower's path, and so every image,
+changes with the estimates, and one run cannot tell models a millimetre apart.
 Prints Markdown tables.
 """
 
@@ -33,6 +35,9 @@ from bridge.sim import Sim
 from bridge.sim_cli import ROUTES, error_cells
 from estimator.inference import BUNDLED_MODEL, PoseEstimator
 from scenes.transforms import rotation
+
+START_SHIFT_M = 0.02  # --starts: largest move of a start, per axis
+START_TURN_RAD = math.radians(3.0)
 
 
 def _rtf(scene, size, seconds: float, per_period=None) -> float:
@@ -104,7 +109,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated s per RTF row")
     ap.add_argument("--attitude", action="store_true",
                     help="only: the sim camera against a level render on the tour")  # fmt: skip
+    ap.add_argument("--starts", type=int, default=1,
+                    help="runs per route; after the first, from moved starts")  # fmt: skip
     args = ap.parse_args()
+    if args.starts < 1:
+        ap.error(f"--starts {args.starts}: expected at least 1")
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
     size = estimator.input_size
@@ -128,16 +137,49 @@ def main() -> None:
     print("\n| route | reached | pose from | position error mean / p95 / max [mm] | "
           "heading error mean / p95 / max [°] |\n|---|--:|---|--:|--:|")  # fmt: skip
     noise = noise_for_model(estimator.info.get("metrics", {}))
+    spread = []
     for path in sorted((scene.folder / ROUTES).glob("*.toml")):
         route = load_route(path)
-        with Sim(scene, image_size=size) as sim:
-            run = drive_route(sim, route, local_source(estimator), seconds=300, noise=noise)
+        runs = [_drive(scene, size, route, estimator, noise, start) for start in range(args.starts)]
+        run = runs[0]
         for key, label in (("odometry", "odometry alone"), ("estimates", "raw estimates"),
                            ("filter", "filter")):  # fmt: skip
             print(
                 f"| {path.name} | {len(run.reached)}/{len(route.waypoints)} | {label} | "
                 f"{error_cells(errors(run)[key])} |"
             )
+        spread.append((path.name, route, runs))
+    if args.starts > 1:
+        print(f"\nOver {args.starts} starts (the route's own, then moved by up to "
+              f"{START_SHIFT_M * 1e3:.0f} mm and {math.degrees(START_TURN_RAD):.0f}°), mean "
+              "position error [mm]: mean ± std (min–max) of the runs\n")  # fmt: skip
+        print(
+            "| route | reached | odometry alone | raw estimates | filter |\n|---|--:|--:|--:|--:|"
+        )
+        for name, route, runs in spread:
+            reached = sum(len(r.reached) for r in runs)
+            cells = [_spread([errors(r)[k]["pos_mean"] * 1e3 for r in runs])
+                     for k in ("odometry", "estimates", "filter")]  # fmt: skip
+            print(f"| {name} | {reached}/{len(route.waypoints) * len(runs)} | "
+                  + " | ".join(cells) + " |")  # fmt: skip
+
+
+def _drive(scene, size, route, estimator, noise, start: int):
+    """One run of `route`; `start` > 0 moves the robot's start first, by a draw seeded with it."""
+    with Sim(scene, image_size=size) as sim:
+        if start:
+            rng = np.random.default_rng(start)
+            dx, dy = rng.uniform(-START_SHIFT_M, START_SHIFT_M, 2)
+            p = sim.pose()
+            turn = rng.uniform(-START_TURN_RAD, START_TURN_RAD)
+            theta = math.remainder(p.theta + turn, math.tau)
+            sim.world.set_robot_pose(sim.robot, scenes.Pose2D(p.x + dx, p.y + dy, theta))
+        return drive_route(sim, route, local_source(estimator), seconds=300, noise=noise)
+
+
+def _spread(values: list[float]) -> str:
+    v = np.array(values)
+    return f"{v.mean():.1f} ± {v.std(ddof=1):.1f} ({v.min():.1f}–{v.max():.1f})"
 
 
 if __name__ == "__main__":
