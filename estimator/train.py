@@ -222,7 +222,7 @@ def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -
     loaded = load_model(config.init)
     theirs = loaded.info.get("trunk_key", {})
     k = int(theirs.get("tail_blocks", -1)) if isinstance(theirs, dict) else -1
-    if k < 0 or theirs != replace(key, tail_blocks=k).to_dict():
+    if k < 0 or k > config.tail_blocks or theirs != replace(key, tail_blocks=k).to_dict():
         raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
                          f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
     heads = copy.deepcopy(loaded.model.heads)
