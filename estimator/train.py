@@ -284,9 +284,8 @@ def train(
             tr, va, te = _split_around(held, config.split, seed)
         torch.manual_seed(seed)
         if config.init is not None:
-            heads = _warm_heads(
-                config, key, backbone
-            )  # its coding too: the weights are fitted to it
+            # its coding too: the weights are fitted to it
+            heads = _warm_heads(config, key, backbone)
         else:
             heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]
