@@ -158,7 +158,8 @@ def main() -> None:
         )
         for name, route, runs in spread:
             reached = sum(len(r.reached) for r in runs)
-            cells = [_spread([errors(r)[k]["pos_mean"] * 1e3 for r in runs])
+            errs = [errors(r) for r in runs]
+            cells = [_spread([e[k]["pos_mean"] * 1e3 for e in errs])
                      for k in ("odometry", "estimates", "filter")]  # fmt: skip
             print(f"| {name} | {reached}/{len(route.waypoints) * len(runs)} | "
                   + " | ".join(cells) + " |")  # fmt: skip

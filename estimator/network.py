@@ -55,6 +55,18 @@ class Tail(nn.Module):
             self.conv_head = backbone._conv_head
             self.bn = backbone._bn1
 
+    def deepened(self, backbone: nn.Module, tail_blocks: int) -> Tail:
+        """A tail of `tail_blocks` (more than this one's): `backbone`'s blocks in front of this
+        tail's own blocks and head conv, which keep their weights. The added blocks compute
+        what the trunk computed for this tail before, so the output is unchanged."""
+        assert tail_blocks > self.tail_blocks
+        tail = Tail(backbone, tail_blocks)
+        if self.tail_blocks:  # (without blocks, the head conv was the backbone's too)
+            added = list(tail.blocks)[: tail_blocks - self.tail_blocks]
+            tail.blocks = nn.ModuleList([*added, *self.blocks])
+            tail.conv_head, tail.bn = self.conv_head, self.bn
+        return tail
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.tail_blocks:
             return x

@@ -227,14 +227,7 @@ def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -
                          f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
     heads = copy.deepcopy(loaded.model.heads)
     if config.tail_blocks > k:
-        tail = Tail(copy.deepcopy(backbone), config.tail_blocks)
-        if k:  # (a frozen model's conv head was the backbone's, as this copy's is)
-            for mine, learnt in zip(tail.blocks[config.tail_blocks - k :], heads.tail.blocks,
-                                    strict=True):  # fmt: skip
-                mine.load_state_dict(learnt.state_dict())
-            tail.conv_head.load_state_dict(heads.tail.conv_head.state_dict())
-            tail.bn.load_state_dict(heads.tail.bn.state_dict())
-        heads.tail = tail
+        heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.tail_blocks)
     for p in heads.parameters():
         p.requires_grad_(True)
     return heads
