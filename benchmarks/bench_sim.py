@@ -2,17 +2,21 @@
 along the bundled scene's routes.
 
 Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S] [--starts N]
+                                      [--noise-scale K] [--routes FILE ...]
 
 Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
 voltages (physics and control loop only), then rendering the camera every control period at
 224×168 and at SimTwo's 640×480, then estimating the pose from each frame (render +
 onnxruntime). Routes: each file in the scene's routes/ driven with the model (default: the
 shipped one) through the pose filter; position and heading errors of odometry alone, the raw
-valid estimates and the filter against the true pose. --attitude: along the tour, the sim
+valid estimates and the filter against the true pose (--routes: other route files, such as
+benchmarks/routes/, which no setting was chosen on). --attitude: along the tour, the sim
 camera's attitude, and the raw estimates from it against renders at the same 2-D poses with
 the robot as placed and at rest. --starts N drives each route N times, from its start and from
 N − 1 starts moved by up to 2 cm and 3° (seeded): the follower's path, and so every image,
-changes with the estimates, and one run cannot tell models a millimetre apart.
+changes with the estimates, and one run cannot tell models a millimetre apart. --noise-scale K
+multiplies the filter's estimate noise (both σ's of `noise_for_model`, its factor included)
+by K, to measure how much the filter should trust the model.
 Prints Markdown tables.
 """
 
@@ -23,6 +27,7 @@ import datetime
 import math
 import platform
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -111,9 +116,15 @@ def main() -> None:
                     help="only: the sim camera against a level render on the tour")  # fmt: skip
     ap.add_argument("--starts", type=int, default=1,
                     help="runs per route; after the first, from moved starts")  # fmt: skip
+    ap.add_argument("--noise-scale", type=float, default=1.0,
+                    help="factor on the filter's estimate noise (default 1)")  # fmt: skip
+    ap.add_argument("--routes", type=Path, nargs="+", default=None,
+                    help="route files to drive (default: the scene's routes/)")  # fmt: skip
     args = ap.parse_args()
     if args.starts < 1:
         ap.error(f"--starts {args.starts}: expected at least 1")
+    if not args.noise_scale > 0:
+        ap.error(f"--noise-scale {args.noise_scale}: expected a factor > 0")
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
     size = estimator.input_size
@@ -121,7 +132,8 @@ def main() -> None:
         print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}")
         _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
         return
-    print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}\n")
+    print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}, "
+          f"estimate noise ×{args.noise_scale:g}\n")  # fmt: skip
     print("| loop | real-time factor |\n|---|--:|")
     rows = [
         ("physics + control (1 ms steps, 40 ms periods)", _rtf(scene, size, args.seconds)),
@@ -137,8 +149,10 @@ def main() -> None:
     print("\n| route | reached | pose from | position error mean / p95 / max [mm] | "
           "heading error mean / p95 / max [°] |\n|---|--:|---|--:|--:|")  # fmt: skip
     noise = noise_for_model(estimator.info.get("metrics", {}))
+    noise = replace(noise, estimate_xy=noise.estimate_xy * args.noise_scale,
+                    estimate_theta=noise.estimate_theta * args.noise_scale)  # fmt: skip
     spread = []
-    for path in sorted((scene.folder / ROUTES).glob("*.toml")):
+    for path in args.routes or sorted((scene.folder / ROUTES).glob("*.toml")):
         route = load_route(path)
         runs = [_drive(scene, size, route, estimator, noise, start) for start in range(args.starts)]
         run = runs[0]
