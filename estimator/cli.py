@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -71,7 +72,8 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
         description="Train the position and orientation heads on a dataset: features of the "
         "frozen backbone are cached in DATASET/features/, the usable images are split 80/10/10 "
         "and the whole procedure is repeated --repeats times (mean ± std in the report). The "
-        "first repetition's model is saved in --out.",
+        "first repetition's model is saved in --out. Ctrl-C after the first epoch stops the "
+        "training and saves the best epoch so far (exit status 130).",
     )
     t.add_argument("dataset", type=Path, help="dataset directory")
     t.add_argument("--out", type=Path, required=True, help="model directory to write")
@@ -198,6 +200,10 @@ def _train(args: argparse.Namespace) -> int:
     out = save_training(result, args.out, progress=not args.quiet)
     print((out / "report.md").read_text().split("## Error distribution")[0].rstrip())
     print(f"\nwrote {out}")
+    if any(f.interrupted for r in result.repetitions for f in r.fits):
+        print("interrupted: the model holds the best epoch before the interruption",
+              file=sys.stderr)  # fmt: skip
+        return 130
     return 0
 
 

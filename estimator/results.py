@@ -131,6 +131,7 @@ def _training_info(result: TrainResult) -> dict:
                         "best_epoch": f.best_epoch,
                         "seconds": round(f.seconds, 2),
                         "history": f.history,
+                        "interrupted": f.interrupted,
                     }
                     for f in r.fits
                 ],
@@ -164,7 +165,7 @@ def _runs_info(result: TrainResult) -> dict:
         "backbone": cfg.backbone,
         "head": cfg.head.kind,
         "fine-tuned blocks": cfg.tail_blocks,
-        "repetitions": cfg.repeats,
+        "repetitions": len(result.repetitions),
         "seeds": [r.seed for r in result.repetitions],
         "split (train/val/test)": [
             f"{len(r.train)}/{len(r.val)}/{len(r.test)}" for r in result.repetitions

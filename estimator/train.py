@@ -121,13 +121,15 @@ PRESET_CONFIGS: dict[str, TrainConfig] = {
 
 @dataclass
 class FitResult:
-    """One model's training: epochs run, seconds, and the per-epoch history."""
+    """One model's training: epochs run, seconds, and the per-epoch history; interrupted when
+    Ctrl-C stopped it after `epochs` whole epochs (the best of those is kept)."""
 
     targets: tuple[str, ...]
     epochs: int
     best_epoch: int
     seconds: float
     history: list[dict] = field(default_factory=list)
+    interrupted: bool = False
 
 
 @dataclass
@@ -288,6 +290,14 @@ def train(
             tr_pool = np.concatenate([tr + c * len(files) for c in range(len(copies) + 1)])
             fits.append(fit(heads, group, pool, pool_poses, tr_pool, va, config, desc, progress,
                             seed))  # fmt: skip
+            if fits[-1].interrupted:
+                break
+        stopped = bool(fits) and fits[-1].interrupted
+        if stopped and len(fits) < len(groups):  # a target never trained: no model to keep
+            if not reps:
+                raise KeyboardInterrupt
+            log(f"interrupted: repetition {r + 1} left out, {len(reps)} kept")
+            break
         pred = predict_features(heads, feats[te])
         m = pose_metrics(poses[te], pred)
         log(
@@ -296,6 +306,11 @@ def train(
             + "".join(f"; {'+'.join(f.targets)} {f.epochs} epochs {f.seconds:.0f} s" for f in fits)
         )
         reps.append(Repetition(seed, tr, va, te, heads, fits, m, pred))
+        if stopped:
+            f = fits[-1]
+            log(f"interrupted after {f.epochs} epochs: kept epoch {f.best_epoch}, the best so "
+                f"far, and {len(reps)} of {config.repeats} repetitions")  # fmt: skip
+            break
     return TrainResult(config, ds, files, poses, trunk, key, reps)
 
 
@@ -424,7 +439,8 @@ def fit(
     progress: bool = True,
     seed: int = 0,
 ) -> FitResult:
-    """Train the tail and the heads of `targets` in place; the best validation epoch is kept.
+    """Train the tail and the heads of `targets` in place; the best validation epoch is kept,
+    also when Ctrl-C stops the training after at least one whole epoch.
 
     The monitor is the validation MAE in mm for position and in degrees (on the circle) for
     orientation, summed when training both at once.
@@ -448,41 +464,48 @@ def fit(
     val_feats = feats[torch.from_numpy(val_idx)]  # gathered once, read every epoch
     best, best_state, best_epoch, history = math.inf, None, 0, []
     bar = tqdm(range(config.max_epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
-    for epoch in bar:
-        for m in modules:
-            m.train()
-        heads.tail.eval()  # fine-tuned blocks keep their ImageNet batch-norm statistics
-        order = torch.from_numpy(train_idx)[torch.randperm(len(train_idx), generator=gen)]
-        total, count = 0.0, 0
-        for i in range(0, len(order), config.batch_size):
-            idx = order[i : i + config.batch_size]
-            if len(idx) < 2 and i:
-                continue  # a batch of one cannot go through the heads' batch norm
-            out = heads.raw(feats[idx].float(), only)
-            loss = sum(_loss(config, heads.coding, t, out[t], goals[t][idx]) for t in targets)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        monitor = _val_mae(heads, targets, val_feats, poses[val_idx])
-        sched.step(monitor)
-        history.append(
-            {"epoch": epoch + 1, "loss": total / max(count, 1), "val_mae": monitor,
-             "lr": opt.param_groups[0]["lr"]}
-        )  # fmt: skip
-        bar.set_postfix(val_mae=f"{monitor:.2f}")
-        if monitor < best:
-            best, best_epoch = monitor, epoch + 1
-            best_state = copy.deepcopy([m.state_dict() for m in modules])
-        elif epoch + 1 - best_epoch >= config.early_stop:
-            break
+    interrupted = False
+    try:
+        for epoch in bar:
+            for m in modules:
+                m.train()
+            heads.tail.eval()  # fine-tuned blocks keep their ImageNet batch-norm statistics
+            order = torch.from_numpy(train_idx)[torch.randperm(len(train_idx), generator=gen)]
+            total, count = 0.0, 0
+            for i in range(0, len(order), config.batch_size):
+                idx = order[i : i + config.batch_size]
+                if len(idx) < 2 and i:
+                    continue  # a batch of one cannot go through the heads' batch norm
+                out = heads.raw(feats[idx].float(), only)
+                loss = sum(_loss(config, heads.coding, t, out[t], goals[t][idx]) for t in targets)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total += float(loss.detach()) * len(idx)
+                count += len(idx)
+            monitor = _val_mae(heads, targets, val_feats, poses[val_idx])
+            sched.step(monitor)
+            history.append(
+                {"epoch": epoch + 1, "loss": total / max(count, 1), "val_mae": monitor,
+                 "lr": opt.param_groups[0]["lr"]}
+            )  # fmt: skip
+            bar.set_postfix(val_mae=f"{monitor:.2f}")
+            if monitor < best:  # the state first: an interruption between the two keeps a pair
+                best_state = copy.deepcopy([m.state_dict() for m in modules])
+                best, best_epoch = monitor, epoch + 1
+            elif epoch + 1 - best_epoch >= config.early_stop:
+                break
+    except KeyboardInterrupt:
+        if best_state is None:  # not one whole epoch: nothing worth keeping
+            raise
+        interrupted = True
     if best_state is not None:
         for m, s in zip(modules, best_state, strict=True):
             m.load_state_dict(s)
     for m in modules:
         m.eval()
-    return FitResult(targets, len(history), best_epoch, time.perf_counter() - start, history)
+    return FitResult(targets, len(history), best_epoch, time.perf_counter() - start, history,
+                     interrupted)  # fmt: skip
 
 
 @torch.inference_mode()

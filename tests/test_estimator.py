@@ -512,3 +512,50 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
     del info["dataset"]["attitude"]
     (old / "model.json").write_text(json.dumps(info))
     assert PoseEstimator.load(old).attitude == "placed"
+
+
+def test_an_interrupted_training_keeps_its_best_epoch(
+    tiny: Path, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    import estimator.train as training
+
+    validate = training._val_mae
+    calls = {"n": 0}
+
+    def ctrl_c_in_epoch(n: int):
+        def val_mae(*args):
+            calls["n"] += 1
+            if calls["n"] == n:
+                raise KeyboardInterrupt  # as Ctrl-C during that epoch
+            return validate(*args)
+
+        return val_mae
+
+    # Ctrl-C in the third epoch of the first repetition: two whole epochs, the best one kept.
+    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(3))
+    out = tmp_path / "m"
+    args = ["train", str(tiny), "--out", str(out), "--repeats", "2", "--epochs", "8", "--quiet"]
+    assert main(args) == 130
+    assert "interrupted" in capsys.readouterr().err
+    info = json.loads((out / "model.json").read_text())
+    [rep] = info["training"]["repetitions"]  # the second repetition never started
+    [fit] = rep["models"]
+    assert fit["interrupted"] and fit["epochs"] == 2 and fit["best_epoch"] in (1, 2)
+    test = json.loads((out / "split.json").read_text())["test"]
+    pose = PoseEstimator.load(out).predict_batch([load_image(tiny / test[0])])[0]
+    assert np.isfinite(pose).all()
+    # Ctrl-C before one whole epoch: nothing to keep, and nothing is written.
+    calls["n"] = 0
+    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(1))
+    assert main([*args[:3], str(tmp_path / "none"), *args[4:]]) == 130
+    assert not (tmp_path / "none").exists()
+    # Two models per repetition (position, then orientation), interrupted in the second
+    # repetition's position model: that repetition has no orientation model, so it is left
+    # out; the first, whole, is kept.
+    config = resolve_config("default", joint=False, repeats=2, max_epochs=3)
+    epochs = config.max_epochs * len(config.targets)  # per repetition
+    calls["n"] = 0
+    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(epochs + 2))
+    result = train(tiny, config, progress=False, log=lambda _: None)
+    [kept] = result.repetitions
+    assert [f.interrupted for f in kept.fits] == [False, False]
