@@ -16,7 +16,9 @@ the robot as placed and at rest. --starts N drives each route N times, from its 
 N − 1 starts moved by up to 2 cm and 3° (seeded): the follower's path, and so every image,
 changes with the estimates, and one run cannot tell models a millimetre apart. --noise-scale K
 multiplies the filter's estimate noise (both σ's of `noise_for_model`, its factor included)
-by K, to measure how much the filter should trust the model.
+by K, to measure how much the filter should trust the model; the correlation of the raw
+estimates' errors from one period to the next says why it should trust them less than their
+test errors alone say.
 Prints Markdown tables.
 """
 
@@ -43,6 +45,7 @@ from scenes.transforms import rotation
 
 START_SHIFT_M = 0.02  # --starts: largest move of a start, per axis
 START_TURN_RAD = math.radians(3.0)
+LAGS = (1, 5, 25)  # control periods between the estimates whose errors are correlated
 
 
 def _rtf(scene, size, seconds: float, per_period=None) -> float:
@@ -163,6 +166,13 @@ def main() -> None:
                 f"{error_cells(errors(run)[key])} |"
             )
         spread.append((path.name, route, runs))
+    print("\nCorrelation of the raw estimates' errors with their own, LAG periods later (each "
+          "route's first run; x, y, θ)\n")  # fmt: skip
+    print("| route | " + " | ".join(f"{k} ({k * 40} ms)" for k in LAGS) + " |")
+    print("|---|" + "--:|" * len(LAGS))
+    for name, _, runs in spread:
+        cells = [" / ".join(f"{r:.2f}" for r in _autocorrelation(runs[0], k)) for k in LAGS]
+        print(f"| {name} | " + " | ".join(cells) + " |")
     if args.starts > 1:
         print(f"\nOver {args.starts} starts (the route's own, then moved by up to "
               f"{START_SHIFT_M * 1e3:.0f} mm and {math.degrees(START_TURN_RAD):.0f}°), mean "
@@ -190,6 +200,23 @@ def _drive(scene, size, route, estimator, noise, start: int):
             theta = math.remainder(p.theta + turn, math.tau)
             sim.world.set_robot_pose(sim.robot, scenes.Pose2D(p.x + dx, p.y + dy, theta))
         return drive_route(sim, route, local_source(estimator), seconds=300, noise=noise)
+
+
+def _autocorrelation(run, lag: int) -> list[float]:
+    """Pearson correlation of each raw-estimate error component (x, y, θ) with itself `lag`
+    control periods later, over the pairs where both estimates are valid."""
+    err = np.full((len(run.samples), 3), np.nan)
+    for i, s in enumerate(run.samples):
+        if s.estimate is not None and not s.estimate.ambiguous:
+            e = s.estimate
+            err[i] = (
+                e.x - s.true.x,
+                e.y - s.true.y,
+                math.remainder(e.theta - s.true.theta, math.tau),
+            )
+    a, b = err[:-lag], err[lag:]
+    ok = np.isfinite(a[:, 0]) & np.isfinite(b[:, 0])
+    return [float(np.corrcoef(a[ok, k], b[ok, k])[0, 1]) for k in range(3)]
 
 
 def _spread(values: list[float]) -> str:

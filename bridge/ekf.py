@@ -58,17 +58,26 @@ class FilterNoise:
     gate: float = GATE_99
 
 
+# A model's test errors, taken at face value, make the filter follow its estimates more than
+# it should along a route: there the estimates' errors persist from one period to the next,
+# and the wheels slip less than `FilterNoise.slip` allows for (a robot's figure, kept for real
+# wheels). The factor on the estimates' σ's was chosen along the shipped routes and checked on
+# benchmarks/routes/ (benchmarks/bench_sim.py --noise-scale; docs/benchmarks.md).
+ESTIMATE_NOISE_FACTOR = 6.0
+
+
 def noise_for_model(metrics: dict, base: FilterNoise | None = None) -> FilterNoise:
-    """Estimate noise matched to a model's test errors (model.json ``metrics``): from the
+    """Estimate noise for a model from its test errors (model.json ``metrics``): σ from the
     median position error (for a 2-D Gaussian, 1.18 σ) and the median heading error
-    (0.674 σ); the defaults where the metrics do not say."""
+    (0.674 σ), each times ESTIMATE_NOISE_FACTOR; the defaults where the metrics do not say."""
     base = base or FilterNoise()
     mean = metrics.get("mean", {})
     xy, theta = mean.get("p50_pos_m"), mean.get("p50_theta_deg")
+    k = ESTIMATE_NOISE_FACTOR
     return FilterNoise(
         slip=base.slip,
-        estimate_xy=xy / 1.177 if xy else base.estimate_xy,
-        estimate_theta=math.radians(theta / 0.674) if theta else base.estimate_theta,
+        estimate_xy=k * xy / 1.177 if xy else base.estimate_xy,
+        estimate_theta=k * math.radians(theta / 0.674) if theta else base.estimate_theta,
         gate=base.gate,
     )
 

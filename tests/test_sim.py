@@ -15,7 +15,7 @@ import zmq
 import scenes
 from bridge.camera_stream import CameraStream
 from bridge.drive import Sample, Trajectory, bridge_source, drive_route, errors
-from bridge.ekf import PoseFilter, odometry_of
+from bridge.ekf import ESTIMATE_NOISE_FACTOR, FilterNoise, PoseFilter, noise_for_model, odometry_of
 from bridge.launch import start_server
 from bridge.motor import AxisState, motor_torque, volts_for_speed
 from bridge.route import Route, RouteError, Waypoint, load_route
@@ -198,6 +198,20 @@ def test_the_filter_beats_odometry_and_raw_estimates_on_a_recorded_run(sim_scene
     assert filt.rejected > 0  # the gross errors were gated
     assert err["filter"]["pos_mean"] < 0.7 * err["odometry"]["pos_mean"]
     assert err["filter"]["pos_mean"] < 0.6 * float(np.mean(raw))
+
+
+def test_the_filter_noise_of_a_model_comes_from_its_test_medians() -> None:
+    # Medians of 1 cm and 2°: one estimate's σ's are 1 cm / 1.177 and 2° / 0.674 (2-D and
+    # 1-D Gaussians), each scaled by the factor measured along the routes.
+    noise = noise_for_model({"mean": {"p50_pos_m": 0.01, "p50_theta_deg": 2.0}})
+    assert noise.estimate_xy == pytest.approx(ESTIMATE_NOISE_FACTOR * 0.01 / 1.177)
+    assert noise.estimate_theta == pytest.approx(ESTIMATE_NOISE_FACTOR * math.radians(2 / 0.674))
+    assert (noise.slip, noise.gate) == (FilterNoise().slip, FilterNoise().gate)
+    assert noise_for_model({}) == FilterNoise()  # a model without metrics: the defaults
+    assert (
+        noise_for_model({"mean": {"p50_pos_m": 0.01}}).estimate_theta
+        == FilterNoise().estimate_theta
+    )
 
 
 def _wheel_distances(a: Pose2D, b: Pose2D, track: float) -> tuple[float, float]:
