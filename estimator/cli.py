@@ -200,7 +200,7 @@ def _train(args: argparse.Namespace) -> int:
     out = save_training(result, args.out, progress=not args.quiet)
     print((out / "report.md").read_text().split("## Error distribution")[0].rstrip())
     print(f"\nwrote {out}")
-    if any(f.interrupted for r in result.repetitions for f in r.fits):
+    if result.interrupted:
         print("interrupted: the model holds the best epoch before the interruption",
               file=sys.stderr)  # fmt: skip
         return 130

@@ -118,6 +118,7 @@ def _dataset_info(result: TrainResult) -> dict:
 def _training_info(result: TrainResult) -> dict:
     return {
         "config": result.config.to_dict(),
+        "interrupted": result.interrupted,
         "repetitions": [
             {
                 "seed": r.seed,

@@ -157,6 +157,7 @@ class TrainResult:
     trunk: Trunk
     key: TrunkKey
     repetitions: list[Repetition]
+    interrupted: bool = False  # Ctrl-C stopped it: fewer repetitions or epochs than asked for
 
 
 def resolve_config(preset: str, **overrides) -> TrainConfig:
@@ -270,7 +271,7 @@ def train(
     pool = torch.cat([feats, *copies]) if copies else feats  # row i + c·n: image i's copy c
     pool_poses = np.tile(poses, (len(copies) + 1, 1))
     held = _held_out(config.init, ds, files, log) if config.init is not None else None
-    reps = []
+    reps, stopped = [], False
     for r in range(config.repeats):
         seed = config.seed + r
         if held is None:
@@ -292,7 +293,7 @@ def train(
                             seed))  # fmt: skip
             if fits[-1].interrupted:
                 break
-        stopped = bool(fits) and fits[-1].interrupted
+        stopped = fits[-1].interrupted
         if stopped and len(fits) < len(groups):  # a target never trained: no model to keep
             if not reps:
                 raise KeyboardInterrupt
@@ -311,7 +312,7 @@ def train(
             log(f"interrupted after {f.epochs} epochs: kept epoch {f.best_epoch}, the best so "
                 f"far, and {len(reps)} of {config.repeats} repetitions")  # fmt: skip
             break
-    return TrainResult(config, ds, files, poses, trunk, key, reps)
+    return TrainResult(config, ds, files, poses, trunk, key, reps, interrupted=stopped)
 
 
 def _held_out(

@@ -538,6 +538,7 @@ def test_an_interrupted_training_keeps_its_best_epoch(
     assert main(args) == 130
     assert "interrupted" in capsys.readouterr().err
     info = json.loads((out / "model.json").read_text())
+    assert info["training"]["interrupted"]
     [rep] = info["training"]["repetitions"]  # the second repetition never started
     [fit] = rep["models"]
     assert fit["interrupted"] and fit["epochs"] == 2 and fit["best_epoch"] in (1, 2)
@@ -558,4 +559,4 @@ def test_an_interrupted_training_keeps_its_best_epoch(
     monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(epochs + 2))
     result = train(tiny, config, progress=False, log=lambda _: None)
     [kept] = result.repetitions
-    assert [f.interrupted for f in kept.fits] == [False, False]
+    assert result.interrupted and [f.interrupted for f in kept.fits] == [False, False]
