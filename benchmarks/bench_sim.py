@@ -2,7 +2,7 @@
 along the bundled scene's routes.
 
 Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S] [--starts N]
-                                      [--noise-scale K] [--routes FILE ...]
+                                      [--noise-scale K] [--slip V] [--routes FILE ...]
 
 Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
 voltages (physics and control loop only), then rendering the camera every control period at
@@ -18,7 +18,9 @@ changes with the estimates, and one run cannot tell models a millimetre apart. -
 multiplies the filter's estimate noise (both σ's of `noise_for_model`, its factor included)
 by K, to measure how much the filter should trust the model; the correlation of the raw
 estimates' errors from one period to the next says why it should trust them less than their
-test errors alone say.
+test errors alone say. --slip V makes the encoders the filter reads slip as a real robot's do
+(`bridge.drive.SlippingEncoders`: variance V m² per metre rolled, per wheel; 1e-4 is
+`FilterNoise.slip`), seeded per start: the sim's own odometry is almost exact.
 Prints Markdown tables.
 """
 
@@ -35,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import scenes
-from bridge.drive import drive_route, errors, local_source
+from bridge.drive import SlippingEncoders, drive_route, errors, local_source
 from bridge.ekf import noise_for_model
 from bridge.route import load_route
 from bridge.sim import Sim
@@ -121,6 +123,8 @@ def main() -> None:
                     help="runs per route; after the first, from moved starts")  # fmt: skip
     ap.add_argument("--noise-scale", type=float, default=1.0,
                     help="factor on the filter's estimate noise (default 1)")  # fmt: skip
+    ap.add_argument("--slip", type=float, default=0.0,
+                    help="odometry slip, m²/m per wheel (default 0: the sim's)")  # fmt: skip
     ap.add_argument("--routes", type=Path, nargs="+", default=None,
                     help="route files to drive (default: the scene's routes/)")  # fmt: skip
     args = ap.parse_args()
@@ -128,6 +132,8 @@ def main() -> None:
         ap.error(f"--starts {args.starts}: expected at least 1")
     if not args.noise_scale > 0:
         ap.error(f"--noise-scale {args.noise_scale}: expected a factor > 0")
+    if args.slip < 0:
+        ap.error(f"--slip {args.slip}: expected a variance per metre >= 0")
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
     size = estimator.input_size
@@ -136,7 +142,7 @@ def main() -> None:
         _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
         return
     print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}, "
-          f"estimate noise ×{args.noise_scale:g}\n")  # fmt: skip
+          f"estimate noise ×{args.noise_scale:g}, odometry slip {args.slip:g} m²/m\n")  # fmt: skip
     print("| loop | real-time factor |\n|---|--:|")
     rows = [
         ("physics + control (1 ms steps, 40 ms periods)", _rtf(scene, size, args.seconds)),
@@ -157,7 +163,8 @@ def main() -> None:
     spread = []
     for path in args.routes or sorted((scene.folder / ROUTES).glob("*.toml")):
         route = load_route(path)
-        runs = [_drive(scene, size, route, estimator, noise, start) for start in range(args.starts)]
+        runs = [_drive(scene, size, route, estimator, noise, start, args.slip)
+                for start in range(args.starts)]  # fmt: skip
         run = runs[0]
         for key, label in (("odometry", "odometry alone"), ("estimates", "raw estimates"),
                            ("filter", "filter")):  # fmt: skip
@@ -189,9 +196,11 @@ def main() -> None:
                   + " | ".join(cells) + " |")  # fmt: skip
 
 
-def _drive(scene, size, route, estimator, noise, start: int):
-    """One run of `route`; `start` > 0 moves the robot's start first, by a draw seeded with it."""
+def _drive(scene, size, route, estimator, noise, start: int, slip: float = 0.0):
+    """One run of `route`; `start` > 0 moves the robot's start first, by a draw seeded with it;
+    `slip` > 0: the encoders slip, seeded with `start` too."""
     with Sim(scene, image_size=size) as sim:
+        encoders = SlippingEncoders(sim.odometry(), slip, seed=start) if slip else None
         if start:
             rng = np.random.default_rng(start)
             dx, dy = rng.uniform(-START_SHIFT_M, START_SHIFT_M, 2)
@@ -199,7 +208,8 @@ def _drive(scene, size, route, estimator, noise, start: int):
             turn = rng.uniform(-START_TURN_RAD, START_TURN_RAD)
             theta = math.remainder(p.theta + turn, math.tau)
             sim.world.set_robot_pose(sim.robot, scenes.Pose2D(p.x + dx, p.y + dy, theta))
-        return drive_route(sim, route, local_source(estimator), seconds=300, noise=noise)
+        return drive_route(sim, route, local_source(estimator), seconds=300, noise=noise,
+                           encoders=encoders)  # fmt: skip
 
 
 def _autocorrelation(run, lag: int) -> list[float]:

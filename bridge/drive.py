@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bridge.ekf import FilterNoise, PoseFilter
+from bridge.ekf import FilterNoise, Odometry, PoseFilter
 from bridge.route import Follower, Route
 from bridge.sim import Sim
 from bridge.simtwo_api import SimTwoAPI
@@ -48,6 +48,32 @@ def bridge_source(client) -> EstimateSource:
         return Estimate(reply.x, reply.y, reply.theta, reply.markers, not reply.valid)
 
     return estimate
+
+
+class SlippingEncoders:
+    """Encoder counts as a robot whose wheels slip would report them: each period, each
+    wheel's distance gains a Gaussian error of variance `slip`·|d| (m²/m, `FilterNoise.slip`'s
+    model), so odometry drifts from the true motion as a real robot's does; the sim's own
+    counts follow its wheels almost exactly. Counts stay whole, the remainder carried."""
+
+    def __init__(self, odometry: Odometry, slip: float, seed: int = 0) -> None:
+        if slip < 0:
+            raise ValueError(f"slip {slip}: expected a variance per metre >= 0")
+        self.slip = slip
+        self._count = 2 * math.pi * odometry.wheel_radius / odometry.ppr  # m per count
+        self._rng = np.random.default_rng(seed)
+        self._residue = [0.0, 0.0]
+
+    def __call__(self, left: int, right: int) -> tuple[int, int]:
+        """The counts reported for a period in which the wheels turned `left`, `right`."""
+        out = []
+        for i, counts in enumerate((left, right)):
+            sigma = math.sqrt(self.slip * abs(counts) * self._count) / self._count
+            total = counts + self._residue[i] + (self._rng.normal(0.0, sigma) if sigma else 0.0)
+            whole = math.floor(total)
+            self._residue[i] = total - whole
+            out.append(int(whole))
+        return out[0], out[1]
 
 
 @dataclass(frozen=True)
@@ -84,9 +110,12 @@ def drive_route(
     seconds: float = 120.0,
     frame_every: int = 1,
     noise: FilterNoise | None = None,
+    encoders: Callable[[int, int], tuple[int, int]] | None = None,
     progress: Callable[[Sample], None] | None = None,
 ) -> Trajectory:
-    """Drive `route` for at most `seconds` of simulated time (stops when the route is done)."""
+    """Drive `route` for at most `seconds` of simulated time (stops when the route is done).
+    `encoders` maps each period's counts (left, right) to those the filter and dead
+    reckoning read, e.g. `SlippingEncoders`; by default they read the sim's."""
     robot = sim.robot
     odometry = sim.odometry()
     start = sim.pose()
@@ -99,6 +128,8 @@ def drive_route(
 
     def controller(api: SimTwoAPI) -> None:
         left, right = api.GetAxisOdo(robot, 0), api.GetAxisOdo(robot, 1)
+        if encoders is not None:
+            left, right = encoders(left, right)
         filt.predict(left, right)
         dead.predict(left, right)
         if latest[0] is not None:

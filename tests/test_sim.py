@@ -14,8 +14,22 @@ import zmq
 
 import scenes
 from bridge.camera_stream import CameraStream
-from bridge.drive import Sample, Trajectory, bridge_source, drive_route, errors
-from bridge.ekf import ESTIMATE_NOISE_FACTOR, FilterNoise, PoseFilter, noise_for_model, odometry_of
+from bridge.drive import (
+    Sample,
+    SlippingEncoders,
+    Trajectory,
+    bridge_source,
+    drive_route,
+    errors,
+)
+from bridge.ekf import (
+    ESTIMATE_NOISE_FACTOR,
+    FilterNoise,
+    Odometry,
+    PoseFilter,
+    noise_for_model,
+    odometry_of,
+)
 from bridge.launch import start_server
 from bridge.motor import AxisState, motor_torque, volts_for_speed
 from bridge.route import Route, RouteError, Waypoint, load_route
@@ -212,6 +226,29 @@ def test_the_filter_noise_of_a_model_comes_from_its_test_medians() -> None:
         noise_for_model({"mean": {"p50_pos_m": 0.01}}).estimate_theta
         == FilterNoise().estimate_theta
     )
+
+
+def test_slipping_encoders_drift_as_the_filters_slip_model_says() -> None:
+    odo = Odometry(wheel_radius=0.04, track=0.2, ppr=1000)
+    metre = odo.ppr / (2 * math.pi * odo.wheel_radius)  # counts per metre
+    exact = SlippingEncoders(odo, 0.0)
+    assert [exact(40, -7) for _ in range(3)] == [(40, -7)] * 3
+    # 300 robots rolling 500 periods of 40 counts (10 mm) forward on the left wheel and back on
+    # the right: after 5 m per wheel, each wheel's error has the variance slip · 5 m.
+    slip, periods, counts = 1e-4, 500, 40
+    final = []
+    for seed in range(300):
+        enc = SlippingEncoders(odo, slip, seed=seed)
+        reported = np.array([enc(counts, -counts) for _ in range(periods)])
+        assert reported.dtype.kind == "i"
+        final.append((reported.sum(axis=0) - (counts * periods, -counts * periods)) / metre)
+    final = np.array(final)
+    rolled = periods * counts / metre
+    assert np.abs(final.mean(axis=0)).max() < 3 * math.sqrt(slip * rolled / 300)  # unbiased
+    assert final.var(axis=0) == pytest.approx([slip * rolled] * 2, rel=0.25)
+    assert abs(np.corrcoef(final.T)[0, 1]) < 0.2  # the wheels slip independently
+    with pytest.raises(ValueError, match="slip -1"):
+        SlippingEncoders(odo, -1.0)
 
 
 def _wheel_distances(a: Pose2D, b: Pose2D, track: float) -> tuple[float, float]:
