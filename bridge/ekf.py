@@ -62,7 +62,8 @@ class FilterNoise:
 # it should along a route: there the estimates' errors persist from one period to the next,
 # and the wheels slip less than `FilterNoise.slip` allows for (a robot's figure, kept for real
 # wheels). The factor on the estimates' σ's was chosen along the shipped routes and checked on
-# benchmarks/routes/ (benchmarks/bench_sim.py --noise-scale; docs/benchmarks.md).
+# benchmarks/routes/ (benchmarks/bench_sim.py --noise-scale; docs/benchmarks.md). With wheels
+# that slip as `slip` says (--slip), it changes little.
 ESTIMATE_NOISE_FACTOR = 6.0
 
 
