@@ -60,7 +60,7 @@ class SlippingEncoders:
         if slip < 0:
             raise ValueError(f"slip {slip}: expected a variance per metre >= 0")
         self.slip = slip
-        self._count = 2 * math.pi * odometry.wheel_radius / odometry.ppr  # m per count
+        self._count = odometry.distances(1, 0)[0]  # m per count
         self._rng = np.random.default_rng(seed)
         self._residue = [0.0, 0.0]
 
