@@ -48,7 +48,7 @@ def final_model(result: TrainResult) -> PoseModel:
 
 def save_training(result: TrainResult, out: str | Path, *, progress: bool = True) -> Path:
     """Write the model directory `out`: weights.pt, model.json, split.json (the saved model's
-    test images), metrics.json, report.md and plots. Returns `out`."""
+    test and validation images), metrics.json, report.md and plots. Returns `out`."""
     out = Path(out)
     cfg = result.config
     ds = result.dataset
@@ -69,8 +69,9 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     }
     save_model(out, model, info)
     rep = result.repetitions[0]
+    parts = {"test": rep.test, "validation": rep.val}
     (out / SPLIT).write_text(
-        json.dumps({"test": [result.files[i] for i in rep.test]}, indent=0) + "\n"
+        json.dumps({k: [result.files[i] for i in v] for k, v in parts.items()}, indent=0) + "\n"
     )
     estimator = PoseEstimator(LoadedModel(out, model, info))
     images = [load_image(ds.folder / result.files[i]) for i in rep.test[:TIMED_IMAGES]]

@@ -315,12 +315,24 @@ def train(
     return TrainResult(config, ds, files, poses, trunk, key, reps, interrupted=stopped)
 
 
+@dataclass(frozen=True)
+class HeldParts:
+    """The parts of a dataset a warm start keeps from its model's split.json, as masks over
+    the dataset's usable images: those it was tested on, and those it was validated on
+    (None where its split.json does not say)."""
+
+    test: np.ndarray
+    validation: np.ndarray | None
+
+
 def _held_out(
     model_dir: str, ds: Dataset, files: list[str], log: Callable[[str], None]
-) -> np.ndarray | None:
-    """Which of `files` the model in `model_dir` was tested on (its split.json), as a mask;
-    None when it was tested on none of them. A warm start keeps those images out of training:
-    otherwise its test part would hold images its model learnt (or their re-renders).
+) -> HeldParts | None:
+    """Which of `files` the model in `model_dir` was tested and validated on (its split.json);
+    None when it was tested on none of them. A warm start keeps the tested images out of
+    training, or its test part would hold images its model learnt (or their re-renders), and
+    validates on the validated ones, or the epoch it keeps would be chosen on images its
+    model learnt.
 
     File names stand for grid indices, so they name the same poses only in datasets of the
     same grid (a re-render at another attitude, say, or a shard; `names_poses_as`); on
@@ -343,7 +355,9 @@ def _held_out(
         return None
     path = Path(model_dir) / "split.json"
     try:
-        tested = set(json.loads(path.read_text())["test"])
+        split = json.loads(path.read_text())
+        tested = set(split["test"])
+        validated = set(split["validation"]) if "validation" in split else None
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{path}: the warm start's test images are not readable ({e})") from e
     mask = np.array([f in tested for f in files])
@@ -351,20 +365,31 @@ def _held_out(
         log(f"{model_dir} was tested on none of these images: random splits")
         return None
     log(f"test part: the {int(mask.sum())} images {model_dir} was tested on")
-    return mask
+    val = None if validated is None else np.array([f in validated for f in files]) & ~mask
+    if val is not None and val.any():
+        log(f"validation part: the {int(val.sum())} images {model_dir} was validated on")
+    else:
+        val = None
+        log(f"{path} names none of these images as validated on: a random validation part, "
+            f"which may hold images {model_dir} learnt")  # fmt: skip
+    return HeldParts(mask, val)
 
 
 def _split_around(
-    held: np.ndarray, fractions: tuple[float, float, float], seed: int
+    held: HeldParts, fractions: tuple[float, float, float], seed: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Train and validation parts drawn at random from the images outside `held` (a mask), in
-    the proportion of `fractions`; the test part is `held`."""
-    rest = np.flatnonzero(~held)
+    """Train and validation parts of the images outside `held.test`: the validation part is
+    `held.validation` where it is known, else drawn at random in the proportion of
+    `fractions`; the test part is `held.test`."""
+    test = np.flatnonzero(held.test)
+    if held.validation is not None:
+        return np.flatnonzero(~held.test & ~held.validation), np.flatnonzero(held.validation), test
+    rest = np.flatnonzero(~held.test)
     order = rest[np.random.default_rng(seed).permutation(len(rest))]
     n_val = max(1, round(len(rest) * fractions[1] / (fractions[0] + fractions[1])))
     if len(rest) - n_val < 1:
         raise ValueError(f"{len(rest)} images outside the test part cannot be split {fractions}")
-    return order[n_val:], order[:n_val], np.flatnonzero(held)
+    return order[n_val:], order[:n_val], test
 
 
 def _fresh_heads(

@@ -367,9 +367,11 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
     info = {n: json.loads((tmp_path / n / "model.json").read_text()) for n in ("first", "warm")}
     assert info["warm"]["training"]["config"]["init"] == str(first)
     assert info["warm"]["network"] == info["first"]["network"]  # same coding, same architecture
-    # The first model's test images stay out of the warm start's training.
-    tested = {n: json.loads((tmp_path / n / "split.json").read_text())["test"] for n in info}
-    assert sorted(tested["warm"]) == sorted(tested["first"])
+    # The first model's test images stay out of the warm start's training, and its
+    # validation images, which it did not learn either, choose the warm start's epoch.
+    split = {n: json.loads((tmp_path / n / "split.json").read_text()) for n in info}
+    for part in ("test", "validation"):
+        assert split["first"][part] and sorted(split["warm"][part]) == sorted(split["first"][part])
     [ended] = info["first"]["training"]["repetitions"][0]["models"]
     [warm] = info["warm"]["training"]["repetitions"][0]["models"]
     left_at = ended["history"][ended["best_epoch"] - 1]["val_mae"]
@@ -418,8 +420,15 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     files = [r.file for r in open_dataset(tiny).training_rows()]
     logged: list[str] = []
     same = _held_out(str(model_dir), open_dataset(tiny), files, logged.append)
-    tested = json.loads((model_dir / "split.json").read_text())["test"]
-    assert same is not None and sorted(np.array(files)[same]) == sorted(tested)
+    split = json.loads((model_dir / "split.json").read_text())
+    assert same is not None and sorted(np.array(files)[same.test]) == sorted(split["test"])
+    assert sorted(np.array(files)[same.validation]) == sorted(split["validation"])
+    # A model saved before split.json named its validation images: a random validation part.
+    old = tmp_path / "old"
+    shutil.copytree(model_dir, old)
+    (old / "split.json").write_text(json.dumps({"test": split["test"]}))
+    assert _held_out(str(old), open_dataset(tiny), files, logged.append).validation is None
+    assert "a random validation part" in logged[-1]
     # The same file names on a grid of another spacing are other poses.
     other = tmp_path / "other"
     shutil.copytree(tiny, other, ignore=shutil.ignore_patterns("features"))
@@ -433,7 +442,7 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     info["sampling"]["shard"] = [1, 2]
     (other / "dataset.json").write_text(json.dumps(info))
     shard = _held_out(str(model_dir), open_dataset(other), files, logged.append)
-    assert shard is not None and np.array_equal(shard, same)
+    assert shard is not None and np.array_equal(shard.test, same.test)
 
 
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
