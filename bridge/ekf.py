@@ -5,7 +5,11 @@ period's encoder counts as a differential drive (the arc's mid-point heading); i
 grows with the distance each wheel rolled. An update takes one estimate (x, y, θ) with the
 heading residual on the circle, unless the estimate is ambiguous (no marker seen) or its
 Mahalanobis distance from the prediction is past the gate, an outlier: then odometry alone
-carries the pose. The paper names this fusion as the missing piece of its localization.
+carries the pose. A filter that has lost its pose (the robot hit something and its wheels
+slipped, or it was carried) would gate out every good estimate from then on; so when enough
+gated-out estimates in a row agree with one another and with the odometry between them, the
+filter takes them instead (it relocalizes). The paper names this fusion as the missing piece
+of its localization.
 """
 
 from __future__ import annotations
@@ -50,12 +54,17 @@ class Odometry:
 class FilterNoise:
     """Noise of the filter's models. slip: odometry's variance per metre rolled, m²/m per
     wheel; estimate_xy (m) and estimate_theta (rad): standard deviations of one CNN estimate;
-    gate: Mahalanobis² beyond which an estimate is an outlier."""
+    gate: Mahalanobis² beyond which an estimate is an outlier; relocalize: how many gated-out
+    estimates in a row, each within the gate of the ones before it (moved by odometry), make
+    the filter take them instead of its own pose."""
 
     slip: float = 1e-4
     estimate_xy: float = 0.01
     estimate_theta: float = math.radians(2.0)
     gate: float = GATE_99
+    # 2 s at 25 Hz. A robot pinned against a machine's corner saw wrong poses that agreed
+    # for up to 35 estimates in a row (docs/benchmarks.md, "With slipping wheels").
+    relocalize: int = 50
 
 
 # A model's test errors, taken at face value, make the filter follow its estimates more than
@@ -80,6 +89,7 @@ def noise_for_model(metrics: dict, base: FilterNoise | None = None) -> FilterNoi
         estimate_xy=k * xy / 1.177 if xy else base.estimate_xy,
         estimate_theta=k * math.radians(theta / 0.674) if theta else base.estimate_theta,
         gate=base.gate,
+        relocalize=base.relocalize,
     )
 
 
@@ -121,6 +131,8 @@ class PoseFilter:
         self._kf.R = np.diag([self.noise.estimate_xy**2] * 2 + [self.noise.estimate_theta**2])
         self.accepted = 0
         self.rejected = 0
+        self.relocalized = 0  # times a run of outliers replaced the pose
+        self._candidate: tuple[np.ndarray, np.ndarray, int] | None = None  # x, P, estimates
 
     @property
     def pose(self) -> Pose2D:
@@ -134,10 +146,17 @@ class PoseFilter:
 
     def predict(self, counts_left: int, counts_right: int) -> Pose2D:
         """Move the pose by one control period's encoder counts; returns the prediction."""
+        self._kf.x, self._kf.P = self._moved(self._kf.x, self._kf.P, counts_left, counts_right)
+        if self._candidate is not None:
+            x, P, n = self._candidate
+            self._candidate = (*self._moved(x, P, counts_left, counts_right), n)
+        return self.pose
+
+    def _moved(self, x: np.ndarray, P: np.ndarray, counts_left: int, counts_right: int):
+        """State and covariance moved by one period's counts (odometry's Jacobians)."""
         dl, dr = self.odometry.distances(counts_left, counts_right)
         ds, dth = (dl + dr) / 2.0, (dr - dl) / self.odometry.track
-        x, y, theta = self._kf.x
-        mid = theta + dth / 2.0
+        mid = x[2] + dth / 2.0
         c, s = math.cos(mid), math.sin(mid)
         # Jacobians of the motion with respect to the state (F) and to the wheel distances (W)
         F = np.array([[1.0, 0.0, -ds * s], [0.0, 1.0, ds * c], [0.0, 0.0, 1.0]])
@@ -148,26 +167,47 @@ class PoseFilter:
             [-1.0 / b, 1.0 / b],
         ])  # fmt: skip
         M = np.diag([self.noise.slip * abs(dl) + 1e-12, self.noise.slip * abs(dr) + 1e-12])
-        moved = self.odometry.move(Pose2D(x, y, theta), counts_left, counts_right)
-        self._kf.x = np.array([moved.x, moved.y, moved.theta])
-        self._kf.P = F @ self._kf.P @ F.T + W @ M @ W.T
-        return self.pose
+        moved = self.odometry.move(Pose2D(*x), counts_left, counts_right)
+        return np.array([moved.x, moved.y, moved.theta]), F @ P @ F.T + W @ M @ W.T
 
     def update(self, estimate: Pose2D, ambiguous: bool = False) -> bool:
         """Fuse one CNN estimate; returns False (and leaves the pose) when it is ambiguous or
-        an outlier."""
+        an outlier, unless it completes a run of outliers that relocalizes the filter."""
         if ambiguous:
             return False
         z = np.array([estimate.x, estimate.y, estimate.theta], dtype=float)
-        innovation = _residual(z, self._kf.x)
-        S = self._kf.P + self._kf.R
-        if float(innovation @ np.linalg.solve(S, innovation)) > self.noise.gate:
-            self.rejected += 1
+        R = self._kf.R
+        if _within(z, self._kf.x, self._kf.P + R, self.noise.gate):
+            self._kf.update(z, lambda _: np.eye(3), lambda x: x, residual=_residual)
+            self._kf.x[2] = wrap_angle(float(self._kf.x[2]))
+            self._candidate = None
+            self.accepted += 1
+            return True
+        self.rejected += 1
+        # The outliers so far, fused into a pose of their own and moved with the odometry
+        # like the filter's: a run that agrees with it starts a new pose, one that does not
+        # starts the run again from this estimate.
+        run = self._candidate
+        if run is not None and _within(z, run[0], run[1] + R, self.noise.gate):
+            x, P, n = run
+            K = P @ np.linalg.inv(P + R)
+            x = x + K @ _residual(z, x)
+            x[2] = wrap_angle(float(x[2]))
+            self._candidate = (x, (np.eye(3) - K) @ P, n + 1)
+        else:
+            self._candidate = (z, R.copy(), 1)
+        if self._candidate[2] < self.noise.relocalize:
             return False
-        self._kf.update(z, lambda _: np.eye(3), lambda x: x, residual=_residual)
-        self._kf.x[2] = wrap_angle(float(self._kf.x[2]))
-        self.accepted += 1
+        self._kf.x, self._kf.P = self._candidate[0].copy(), self._candidate[1].copy()
+        self._candidate = None
+        self.relocalized += 1
         return True
+
+
+def _within(z: np.ndarray, x: np.ndarray, S: np.ndarray, gate: float) -> bool:
+    """Whether `z` is within Mahalanobis² `gate` of `x` for the innovation covariance `S`."""
+    innovation = _residual(z, x)
+    return float(innovation @ np.linalg.solve(S, innovation)) <= gate
 
 
 def _residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -214,6 +214,58 @@ def test_the_filter_beats_odometry_and_raw_estimates_on_a_recorded_run(sim_scene
     assert err["filter"]["pos_mean"] < 0.6 * float(np.mean(raw))
 
 
+def _drive_straight(odo: Odometry, metres: float) -> tuple[int, int]:
+    """Both wheels' counts for `metres` straight ahead."""
+    n = round(metres * odo.ppr / (2 * math.pi * odo.wheel_radius))
+    return n, n
+
+
+def test_a_lost_filter_relocalizes_on_estimates_that_agree() -> None:
+    # The filter believes the robot 0.3 m and 40° from where it is (it was carried, or hit
+    # something and its wheels slipped); the estimates are right. Every one is gated out
+    # until `relocalize` of them agree, then the filter takes their pose and keeps it.
+    odo = Odometry(wheel_radius=0.0325, track=0.135, ppr=1000)
+    rng = np.random.default_rng(0)
+    noise = FilterNoise()
+    true = Pose2D(0.0, 0.0, 0.0)
+    filt = PoseFilter(Pose2D(0.3, 0.0, math.radians(40)), odo, noise)
+    taken = []
+    for _ in range(noise.relocalize + 20):
+        counts = _drive_straight(odo, 0.004)  # 0.1 m/s at 25 Hz
+        true = odo.move(true, *counts)
+        filt.predict(*counts)
+        seen = Pose2D(true.x + rng.normal(0, 0.005), true.y + rng.normal(0, 0.005),
+                      true.theta + rng.normal(0, math.radians(1)))  # fmt: skip
+        taken.append(filt.update(seen))
+    assert taken[: noise.relocalize - 1] == [False] * (noise.relocalize - 1)
+    assert all(taken[noise.relocalize - 1 :])  # the relocalizing one and all after it
+    assert (filt.relocalized, filt.rejected) == (1, noise.relocalize)
+    assert math.hypot(filt.pose.x - true.x, filt.pose.y - true.y) < 0.005
+    assert abs(math.remainder(filt.pose.theta - true.theta, math.tau)) < math.radians(1)
+
+
+def test_outliers_that_disagree_or_are_interrupted_never_relocalize() -> None:
+    odo = Odometry(wheel_radius=0.0325, track=0.135, ppr=1000)
+    rng = np.random.default_rng(1)
+    noise = FilterNoise()
+    true = Pose2D(0.0, 0.0, 0.0)
+    filt = PoseFilter(true, odo, noise)
+    for _ in range(300):  # gross errors, each far from the last
+        counts = _drive_straight(odo, 0.004)
+        true = odo.move(true, *counts)
+        filt.predict(*counts)
+        x, y = rng.uniform(-0.8, 0.8), rng.uniform(-0.6, 0.6)
+        assert not filt.update(Pose2D(x, y, rng.uniform(-math.pi, math.pi)))
+    assert filt.relocalized == 0
+    # A steady wrong pose, but a good estimate every relocalize − 1: the run starts again.
+    wrong = Pose2D(-0.5, 0.3, 1.0)
+    for i in range(3 * noise.relocalize):
+        good = i % (noise.relocalize - 1) == noise.relocalize - 2
+        assert filt.update(true if good else wrong) == good
+    assert filt.relocalized == 0
+    assert math.hypot(filt.pose.x - true.x, filt.pose.y - true.y) < 0.01
+
+
 def test_the_filter_noise_of_a_model_comes_from_its_test_medians() -> None:
     # Medians of 1 cm and 2°: one estimate's σ's are 1 cm / 1.177 and 2° / 0.674 (2-D and
     # 1-D Gaussians), each scaled by the factor measured along the routes.
