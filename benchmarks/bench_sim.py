@@ -2,7 +2,8 @@
 along the bundled scene's routes.
 
 Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S] [--starts N]
-                                      [--noise-scale K] [--slip V] [--routes FILE ...]
+                                      [--noise-scale K] [--slip V] [--relocalize N]
+                                      [--routes FILE ...]
 
 Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
 voltages (physics and control loop only), then rendering the camera every control period at
@@ -20,7 +21,8 @@ by K, to measure how much the filter should trust the model; the correlation of 
 estimates' errors from one period to the next says why it should trust them less than their
 test errors alone say. --slip V makes the encoders the filter reads slip as a real robot's do
 (`bridge.drive.SlippingEncoders`: variance V m² per metre rolled, per wheel; 1e-4 is
-`FilterNoise.slip`), seeded per start: the sim's own odometry is almost exact.
+`FilterNoise.slip`), seeded per start: the sim's own odometry is almost exact. --relocalize N
+sets how many gated-out estimates in a row that agree relocalize the filter (0: never).
 Prints Markdown tables.
 """
 
@@ -38,7 +40,7 @@ import numpy as np
 
 import scenes
 from bridge.drive import SlippingEncoders, drive_route, errors, local_source
-from bridge.ekf import noise_for_model
+from bridge.ekf import FilterNoise, noise_for_model
 from bridge.route import load_route
 from bridge.sim import Sim
 from bridge.sim_cli import ROUTES, error_cells
@@ -125,6 +127,8 @@ def main() -> None:
                     help="factor on the filter's estimate noise (default 1)")  # fmt: skip
     ap.add_argument("--slip", type=float, default=0.0,
                     help="odometry slip, m²/m per wheel (default 0: the sim's)")  # fmt: skip
+    ap.add_argument("--relocalize", type=int, default=FilterNoise().relocalize,
+                    help="outliers in a row that relocalize the filter (0: never)")  # fmt: skip
     ap.add_argument("--routes", type=Path, nargs="+", default=None,
                     help="route files to drive (default: the scene's routes/)")  # fmt: skip
     args = ap.parse_args()
@@ -134,6 +138,8 @@ def main() -> None:
         ap.error(f"--noise-scale {args.noise_scale}: expected a factor > 0")
     if args.slip < 0:
         ap.error(f"--slip {args.slip}: expected a variance per metre >= 0")
+    if args.relocalize < 0:
+        ap.error(f"--relocalize {args.relocalize}: expected a count >= 0 (0: never)")
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
     size = estimator.input_size
@@ -142,7 +148,8 @@ def main() -> None:
         _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
         return
     print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}, "
-          f"estimate noise ×{args.noise_scale:g}, odometry slip {args.slip:g} m²/m\n")  # fmt: skip
+          f"estimate noise ×{args.noise_scale:g}, odometry slip {args.slip:g} m²/m, "
+          f"relocalize after {args.relocalize or 'never'}\n")  # fmt: skip
     print("| loop | real-time factor |\n|---|--:|")
     rows = [
         ("physics + control (1 ms steps, 40 ms periods)", _rtf(scene, size, args.seconds)),
@@ -159,7 +166,8 @@ def main() -> None:
           "heading error mean / p95 / max [°] |\n|---|--:|---|--:|--:|")  # fmt: skip
     noise = noise_for_model(estimator.info.get("metrics", {}))
     noise = replace(noise, estimate_xy=noise.estimate_xy * args.noise_scale,
-                    estimate_theta=noise.estimate_theta * args.noise_scale)  # fmt: skip
+                    estimate_theta=noise.estimate_theta * args.noise_scale,
+                    relocalize=args.relocalize)  # fmt: skip
     spread = []
     for path in args.routes or sorted((scene.folder / ROUTES).glob("*.toml")):
         route = load_route(path)
@@ -185,7 +193,8 @@ def main() -> None:
               f"{START_SHIFT_M * 1e3:.0f} mm and {math.degrees(START_TURN_RAD):.0f}°), mean "
               "position error [mm]: mean ± std (min–max) of the runs\n")  # fmt: skip
         print(
-            "| route | reached | odometry alone | raw estimates | filter |\n|---|--:|--:|--:|--:|"
+            "| route | reached | relocalized | odometry alone | raw estimates | filter |\n"
+            "|---|--:|--:|--:|--:|--:|"
         )
         for name, route, runs in spread:
             reached = sum(len(r.reached) for r in runs)
@@ -193,7 +202,7 @@ def main() -> None:
             cells = [_spread([e[k]["pos_mean"] * 1e3 for e in errs])
                      for k in ("odometry", "estimates", "filter")]  # fmt: skip
             print(f"| {name} | {reached}/{len(route.waypoints) * len(runs)} | "
-                  + " | ".join(cells) + " |")  # fmt: skip
+                  f"{sum(r.relocalized for r in runs)} | " + " | ".join(cells) + " |")  # fmt: skip
 
 
 def _drive(scene, size, route, estimator, noise, start: int, slip: float = 0.0):

@@ -96,6 +96,7 @@ class Trajectory:
     reached: list[float] = field(default_factory=list)  # s, when each waypoint was reached
     accepted: int = 0
     rejected: int = 0
+    relocalized: int = 0  # times a run of gated-out estimates replaced the filter's pose
 
     @property
     def complete(self) -> bool:
@@ -147,7 +148,7 @@ def drive_route(
         if progress is not None:
             progress(sample)
     out.reached = list(follower.reached)
-    out.accepted, out.rejected = filt.accepted, filt.rejected
+    out.accepted, out.rejected, out.relocalized = filt.accepted, filt.rejected, filt.relocalized
     return out
 
 

@@ -56,7 +56,7 @@ class FilterNoise:
     wheel; estimate_xy (m) and estimate_theta (rad): standard deviations of one CNN estimate;
     gate: Mahalanobis² beyond which an estimate is an outlier; relocalize: how many gated-out
     estimates in a row, each within the gate of the ones before it (moved by odometry), make
-    the filter take them instead of its own pose."""
+    the filter take them instead of its own pose (0: never)."""
 
     slip: float = 1e-4
     estimate_xy: float = 0.01
@@ -196,7 +196,7 @@ class PoseFilter:
             self._candidate = (x, (np.eye(3) - K) @ P, n + 1)
         else:
             self._candidate = (z, R.copy(), 1)
-        if self._candidate[2] < self.noise.relocalize:
+        if not 0 < self.noise.relocalize <= self._candidate[2]:
             return False
         self._kf.x, self._kf.P = self._candidate[0].copy(), self._candidate[1].copy()
         self._candidate = None

@@ -135,6 +135,7 @@ def write_outputs(run, scene, out: Path, extra: dict | None = None) -> dict:
         "seconds": run.samples[-1].t if run.samples else 0.0,
         "estimates_accepted": run.accepted,
         "estimates_rejected": run.rejected,
+        "relocalized": run.relocalized,
         "errors": errors(run),
         **(extra or {}),
     }
@@ -148,7 +149,8 @@ def summary_text(run, summary: dict) -> str:
     """The summary as a Markdown table: errors of odometry, estimates and filter."""
     facts = summary.get("facts") or (
         f"Estimates used by the filter: {summary['estimates_accepted']}, gated out: "
-        f"{summary['estimates_rejected']}.")  # fmt: skip
+        f"{summary['estimates_rejected']}, relocalized: {summary.get('relocalized', 0)}."
+    )
     lines = [f"# {summary['route']}", "",
              f"Reached {summary['reached']} of {summary['waypoints']} waypoints in "
              f"{summary['seconds']:.1f} s of simulated time. {facts}", "",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import random
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -242,6 +243,10 @@ def test_a_lost_filter_relocalizes_on_estimates_that_agree() -> None:
     assert (filt.relocalized, filt.rejected) == (1, noise.relocalize)
     assert math.hypot(filt.pose.x - true.x, filt.pose.y - true.y) < 0.005
     assert abs(math.remainder(filt.pose.theta - true.theta, math.tau)) < math.radians(1)
+    # relocalize 0: never; the lost filter stays lost.
+    never = PoseFilter(Pose2D(0.3, 0.0, math.radians(40)), odo, replace(noise, relocalize=0))
+    assert not any(never.update(true) for _ in range(3 * noise.relocalize))
+    assert never.relocalized == 0
 
 
 def test_outliers_that_disagree_or_are_interrupted_never_relocalize() -> None:
