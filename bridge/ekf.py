@@ -184,9 +184,9 @@ class PoseFilter:
             self.accepted += 1
             return True
         self.rejected += 1
-        # The outliers so far, fused into a pose of their own and moved with the odometry
-        # like the filter's: a run that agrees with it starts a new pose, one that does not
-        # starts the run again from this estimate.
+        # The run of outliers so far, fused into a pose of its own and moved with the
+        # odometry like the filter's: a long enough run replaces the filter's pose, an
+        # outlier that disagrees with the run starts a new one.
         run = self._candidate
         if run is not None and _within(z, run[0], run[1] + R, self.noise.gate):
             x, P, n = run
