@@ -75,7 +75,7 @@ def main() -> None:
         if held is not None:
             rows = held.training_rows()
             feats = trunk_features(held, [r.file for r in rows], result.trunk, result.key)
-            pred = predict_features(result.repetitions[0].heads, torch.from_numpy(np.array(feats)))
+            pred = predict_features(result.repetitions[0].heads, feats)
             m = pose_metrics(np.array([(r.x, r.y, r.theta) for r in rows]), pred)
             cell = f"{m.x.mae * 1e3:.1f}, {m.y.mae * 1e3:.1f}, {m.theta.mae:.2f}"
         print(

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 
 import estimator.report as report
 from estimator.baselines import analytic, is_baseline, load_estimator, observe
@@ -66,7 +65,7 @@ def evaluate_dataset(
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     model = loaded.model
     feats = trunk_features(ds, files, model.trunk, trunk_key(loaded), progress=progress)
-    pred = predict_features(model.heads, torch.from_numpy(np.array(feats)))
+    pred = predict_features(model.heads, feats, progress=progress)
     return Evaluation(ds.folder.name, ds, files, held_out, true, pred, pose_metrics(true, pred))
 
 

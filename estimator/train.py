@@ -535,10 +535,27 @@ def fit(
 
 
 @torch.inference_mode()
-def predict_features(heads: PoseHeads, feats: torch.Tensor, batch: int = 512) -> np.ndarray:
-    """Poses (N, 3) (x m, y m, θ rad) from trunk features (N, C, h, w); heads in eval mode."""
+def predict_features(
+    heads: PoseHeads,
+    feats: torch.Tensor | np.ndarray,
+    batch: int = 512,
+    *,
+    progress: bool = False,
+) -> np.ndarray:
+    """Poses (N, 3) (x m, y m, θ rad) from trunk features (N, C, h, w); heads in eval mode.
+
+    `feats` may be a feature cache's memory map: it is read one batch at a time, so a large
+    dataset is never copied whole into memory.
+    """
     heads.eval()
-    parts = [heads(feats[i : i + batch].float()) for i in range(0, len(feats), batch)]
+    parts = []
+    with tqdm(total=len(feats), desc="poses", unit="img", disable=not progress, leave=False) as bar:
+        for i in range(0, len(feats), batch):
+            part = feats[i : i + batch]
+            if isinstance(part, np.ndarray):  # copied: the cache's map is read-only
+                part = torch.from_numpy(np.array(part))
+            parts.append(heads(part.float()))
+            bar.update(len(part))
     return torch.cat(parts).double().numpy()
 
 
