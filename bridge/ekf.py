@@ -15,7 +15,7 @@ of its localization.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -84,12 +84,10 @@ def noise_for_model(metrics: dict, base: FilterNoise | None = None) -> FilterNoi
     mean = metrics.get("mean", {})
     xy, theta = mean.get("p50_pos_m"), mean.get("p50_theta_deg")
     k = ESTIMATE_NOISE_FACTOR
-    return FilterNoise(
-        slip=base.slip,
+    return replace(
+        base,
         estimate_xy=k * xy / 1.177 if xy else base.estimate_xy,
         estimate_theta=k * math.radians(theta / 0.674) if theta else base.estimate_theta,
-        gate=base.gate,
-        relocalize=base.relocalize,
     )
 
 

@@ -283,6 +283,11 @@ def test_the_filter_noise_of_a_model_comes_from_its_test_medians() -> None:
         noise_for_model({"mean": {"p50_pos_m": 0.01}}).estimate_theta
         == FilterNoise().estimate_theta
     )
+    # Everything but the estimate noise comes from the base given.
+    base = FilterNoise(slip=0.2, gate=4.0, relocalize=7)
+    tuned = noise_for_model({"mean": {"p50_pos_m": 0.01, "p50_theta_deg": 2.0}}, base)
+    assert (tuned.slip, tuned.gate, tuned.relocalize) == (0.2, 4.0, 7)
+    assert tuned.estimate_xy == noise.estimate_xy
 
 
 def test_slipping_encoders_drift_as_the_filters_slip_model_says() -> None:
