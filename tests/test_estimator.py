@@ -22,13 +22,13 @@ import scenes
 from bridge.cli import main
 from estimator.backbones import BACKBONES, VGG16Features
 from estimator.dataset import open_dataset
-from estimator.evaluate import evaluate
+from estimator.evaluate import evaluate, trunk_key
 from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
 from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import save_training
-from estimator.train import resolve_config, train
+from estimator.train import predict_features, resolve_config, train
 from scenes.markers import aruco_detector, decoded_ids
 
 
@@ -262,6 +262,18 @@ def test_evaluate_uses_the_held_out_images_of_the_training_set(
     printed = json.loads(capsys.readouterr().out)
     mae = printed["summaries"][tiny.name]["mean"]["x"]["mae"]
     assert mae == pytest.approx(held.metrics.x.mae)
+
+
+def test_poses_from_the_feature_cache_are_read_in_batches(model_dir: Path, tiny: Path) -> None:
+    loaded = load_model(model_dir)
+    ds = open_dataset(tiny)
+    files = [r.file for r in ds.training_rows()[:10]]
+    feats = trunk_features(ds, files, loaded.model.trunk, trunk_key(loaded), progress=False)
+    assert isinstance(feats, np.ndarray) and not feats.flags.writeable  # the cache's map
+    whole = predict_features(loaded.model.heads, torch.from_numpy(np.array(feats)))
+    batched = predict_features(loaded.model.heads, feats, batch=3)  # 3 + 3 + 3 + 1
+    assert batched.shape == (10, 3)
+    np.testing.assert_allclose(batched, whole, atol=1e-6)
 
 
 def test_predict_command_prints_poses(model_dir: Path, tiny: Path, capsys) -> None:
