@@ -31,6 +31,10 @@ log = logging.getLogger(__name__)
 MAX_ZMQ_MESSAGE = 32 * 2**20  # bytes: a 4096² raw image fits; larger ones drop the peer
 ZMQ_HWM = 64  # messages queued per peer each way; a peer that stops reading loses replies
 UDP_READ = 65536  # bytes read per datagram, so oversized ones can be told so
+# Bytes of datagrams the kernel holds while the I/O thread is busy: at the default 208 KiB
+# (256 requests) a burst from several clients is dropped unanswered. Linux caps it at
+# net.core.rmem_max.
+UDP_RCVBUF = 2**20
 _REPLIES = "inproc://simtwo-bridge-replies"
 
 
@@ -91,6 +95,10 @@ class Server:
                 self._udp.bind(ep.udp)
             except OSError as e:
                 raise OSError(f"cannot listen on UDP {ep.udp[0]}:{ep.udp[1]}: {e.strerror}") from e
+            self._udp.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF)
+            got = self._udp.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+            if got < UDP_RCVBUF:  # Linux reports twice what it grants
+                log.info("UDP receive buffer capped at %d bytes (net.core.rmem_max)", got)
             self._udp.setblocking(False)
             host, port = self._udp.getsockname()
             to = f"port {ep.reply_port} of the sender" if ep.reply_port else "the sender"
