@@ -13,6 +13,7 @@ import zmq
 from bridge import protocol, textproto
 from bridge.frames import FORMATS, encode_image
 from bridge.protocol import Reply
+from bridge.textproto import ProtocolError
 from scenes import Pose2D
 
 
@@ -40,6 +41,9 @@ class Client:
             self._server = (url.hostname, url.port)
             self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self._udp.bind(("127.0.0.1" if url.hostname == "127.0.0.1" else "", local_port))
+            # Connected, the socket takes datagrams from the server alone: no other host can
+            # slip in a reply with the next sequence number.
+            self._udp.connect(self._server)
         else:
             # DEALER, not REQ: a REQ socket is stuck after a lost reply; a DEALER just moves on.
             self._zmq = (context or zmq.Context.instance()).socket(zmq.DEALER)
@@ -80,7 +84,7 @@ class Client:
         if self._udp is not None:
             if image is not None:
                 raise ValueError("images go over ZeroMQ (tcp://); UDP requests carry a pose")
-            self._udp.sendto(self.udp_request(seq, pose, odometry), self._server)
+            self._udp.send(self.udp_request(seq, pose, odometry))
             return self._wait(seq, self._recv_udp)
         header: dict = {"seq": seq}
         if odometry is not None:
@@ -116,7 +120,10 @@ class Client:
     def _wait(self, seq: int, recv) -> Reply:
         deadline = time.monotonic() + self.timeout
         while (left := deadline - time.monotonic()) > 0:
-            reply = recv(left)
+            try:
+                reply = recv(left)
+            except ProtocolError:
+                continue  # a reply garbled on the way answers nothing: wait for the real one
             if reply is not None and reply.seq in (seq, None):
                 return reply
         raise TimeoutError(f"no reply from {self.address} within {self.timeout:.1f} s")
@@ -124,9 +131,9 @@ class Client:
     def _recv_udp(self, timeout: float) -> Reply | None:
         self._udp.settimeout(timeout)
         try:
-            data, _ = self._udp.recvfrom(65536)
-        except TimeoutError:
-            return None
+            data = self._udp.recv(65536)
+        except (TimeoutError, ConnectionRefusedError):
+            return None  # refused: nothing listens there (yet); the deadline decides
         return protocol.decode_udp_reply(data)
 
     def _recv_zmq(self, timeout: float) -> Reply | None:

@@ -7,14 +7,19 @@ B, G, R, A order with the **bottom** row first; alpha is meaningless.
 
 from __future__ import annotations
 
+import io
+import warnings
+
 import cv2
 import numpy as np
+from PIL import Image
 
 from bridge.textproto import ProtocolError
 from scenes.camera import SIMTWO_HEIGHT, SIMTWO_WIDTH
 
 FORMATS = ("png", "jpeg", "rgb24", "simtwo-bgra")
 MAX_SIDE = 4096  # pixels: larger images are refused before they are decoded
+_PIL_FORMATS = {"png": "PNG", "jpeg": "JPEG"}
 
 
 def simtwo_frame_to_rgb(
@@ -76,13 +81,30 @@ def decode_image(data: bytes, fmt: str, width: int | None, height: int | None) -
                 f"rgb24 of {width}×{height} has {width * height * 3} bytes, this one {len(data)}"
             )
         return np.frombuffer(data, np.uint8).reshape(height, width, 3).copy()
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if data else None
+    w, h = _encoded_size(data, fmt)
+    if not (0 < w <= MAX_SIDE and 0 < h <= MAX_SIDE):
+        raise ProtocolError(f"the {fmt} is {w}×{h}, more than {MAX_SIDE} pixels a side")
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise ProtocolError(f"the image bytes are not a readable {fmt}")
     h, w = bgr.shape[:2]
     if (width, height) != (None, None) and (width, height) != (w, h):
         raise ProtocolError(f"the {fmt} is {w}×{h}, the header says {width}×{height}")
     return np.ascontiguousarray(bgr[..., ::-1])
+
+
+def _encoded_size(data: bytes, fmt: str) -> tuple[int, int]:
+    """(width, height) px as a PNG's or JPEG's header states them, the pixels not decoded:
+    a few bytes can announce an image of gigabytes."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # refused below
+            with Image.open(io.BytesIO(data), formats=[_PIL_FORMATS[fmt]]) as im:
+                return im.size
+    except Image.DecompressionBombError:  # Pillow's own limit, far above MAX_SIDE²
+        raise ProtocolError(f"the {fmt} is more than {MAX_SIDE} pixels a side") from None
+    except (OSError, ValueError, SyntaxError):
+        raise ProtocolError(f"the image bytes are not a readable {fmt}") from None
 
 
 def _checked(rgb: np.ndarray) -> np.ndarray:

@@ -238,11 +238,34 @@ def encode_zmq(reply: Reply) -> bytes:
 
 
 def decode_zmq_reply(data: bytes) -> Reply:
-    """A ZeroMQ reply read back (the client's side)."""
-    fields = json.loads(data)
+    """A ZeroMQ reply read back (the client's side); a ProtocolError says what is wrong."""
+    try:
+        fields = json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise ProtocolError(f"reply is not JSON: {e}") from None
     if not isinstance(fields, dict):
         raise ProtocolError("reply is not a JSON object")
-    known = {k: fields[k] for k in Reply.__dataclass_fields__ if k in fields}
+    seq = fields.get("seq")
+    if seq is not None and (isinstance(seq, bool) or not isinstance(seq, int)):
+        raise ProtocolError("reply field 'seq' must be an integer")
+    if "error" in fields:
+        if not isinstance(fields["error"], str):
+            raise ProtocolError("reply field 'error' must be a string")
+        return Reply(seq=seq, error=fields["error"])
+    number = {n: _json_number(fields, n) for n in ("x", "y", "theta", "ms", "age_ms")}
+    markers = fields.get("markers")
+    if isinstance(markers, bool) or not isinstance(markers, int):
+        raise ProtocolError("reply field 'markers' must be an integer")
+    if not isinstance(fields.get("valid"), bool):
+        raise ProtocolError("reply field 'valid' must be true or false")
+    filtered = None
     if "fx" in fields:
-        known["filtered"] = Pose2D(fields["fx"], fields["fy"], fields["ftheta"])
-    return Reply(**known)
+        filtered = Pose2D(*(_json_number(fields, n) for n in ("fx", "fy", "ftheta")))
+    return Reply(seq=seq, valid=fields["valid"], markers=markers, filtered=filtered, **number)
+
+
+def _json_number(fields: dict, name: str) -> float:
+    v = fields.get(name)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ProtocolError(f"reply field {name!r} must be a number")
+    return float(v)

@@ -22,13 +22,15 @@ from bridge import protocol
 from bridge.backlog import Backlog, Job
 from bridge.camera_stream import CameraStream
 from bridge.endpoints import Endpoints
+from bridge.frames import MAX_SIDE
 from bridge.protocol import Reply, error_reply
 from bridge.ratelog import RateLimitedLog
 from bridge.service import PoseService
 from bridge.textproto import ProtocolError, is_text
 
 log = logging.getLogger(__name__)
-MAX_ZMQ_MESSAGE = 32 * 2**20  # bytes: a 4096² raw image fits; larger ones drop the peer
+# bytes: a 4096² BGRA frame and its header fit; a larger message drops the peer
+MAX_ZMQ_MESSAGE = MAX_SIDE * MAX_SIDE * 4 + 2**16
 ZMQ_HWM = 64  # messages queued per peer each way; a peer that stops reading loses replies
 UDP_READ = 65536  # bytes read per datagram, so oversized ones can be told so
 # Bytes of datagrams the kernel holds while the I/O thread is busy: at the default 208 KiB

@@ -70,7 +70,7 @@ def decode(data: bytes) -> dict[str, str]:
 
 def number(fields: dict[str, str], name: str) -> float:
     """Field `name` as a finite float; a ProtocolError names the field otherwise."""
-    text = fields[name]
+    text = _field(fields, name)
     if not _NUMBER.fullmatch(text):
         hint = "; use '.' as the decimal separator" if "," in text else ""
         raise ProtocolError(f"field {name!r}: {text[:40]!r} is not a decimal number{hint}")
@@ -82,10 +82,16 @@ def number(fields: dict[str, str], name: str) -> float:
 
 def integer(fields: dict[str, str], name: str) -> int:
     """Field `name` as an int (``%d`` form); a ProtocolError names the field otherwise."""
-    text = fields[name]
+    text = _field(fields, name)
     if not _INTEGER.fullmatch(text) or len(text) > 20:
         raise ProtocolError(f"field {name!r}: {text[:40]!r} is not an integer")
     return int(text)
+
+
+def _field(fields: dict[str, str], name: str) -> str:
+    if name not in fields:
+        raise ProtocolError(f"missing field {name!r}")
+    return fields[name]
 
 
 def format_number(value: float | int) -> str:

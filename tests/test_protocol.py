@@ -6,11 +6,15 @@ from __future__ import annotations
 import json
 import math
 import re
+import socket
+import struct
+import threading
+import zlib
 
 import numpy as np
 import pytest
 
-from bridge import protocol
+from bridge import frames, protocol
 from bridge.backlog import Backlog, Job
 from bridge.client import Client
 from bridge.frames import decode_image, encode_image, rgb_to_simtwo_frame, simtwo_frame_to_rgb
@@ -208,6 +212,115 @@ def test_bad_images_say_what_is_wrong() -> None:
         decode_image(rgb.tobytes(), "rgb24", None, 48)
     with pytest.raises(ProtocolError, match="width 100000 is outside"):
         decode_image(rgb.tobytes(), "rgb24", 100000, 48)
+
+
+def png_announcing(width: int, height: int) -> bytes:
+    """A PNG of one pixel whose header says it is `width` × `height` (its CRC made to fit)."""
+    png = bytearray(encode_image(np.zeros((1, 1, 3), np.uint8), "png"))
+    png[16:24] = struct.pack(">II", width, height)  # IHDR's data follows the 8-byte signature
+    png[29:33] = struct.pack(">I", zlib.crc32(png[12:29]))
+    return bytes(png)
+
+
+def test_images_too_large_are_refused_by_their_header_before_decoding(monkeypatch) -> None:
+    def decode(*args):
+        raise AssertionError("decoded")
+
+    monkeypatch.setattr(frames.cv2, "imdecode", decode)
+    for w, h in [(5000, 3750), (4096, 4097), (30000, 22500), (2**31 - 1, 1)]:
+        with pytest.raises(ProtocolError, match="more than 4096 pixels a side"):
+            decode_image(png_announcing(w, h), "png", None, None)
+    with pytest.raises(AssertionError, match="decoded"):  # within the limit it is decoded
+        decode_image(png_announcing(4096, 3072), "png", None, None)
+
+
+UDP_REPLY = protocol.encode_udp(
+    Reply(seq=1, x=0, y=0, theta=0, valid=True, markers=1, ms=1, age_ms=1)
+)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (b"seq\r\n3\r\n", "missing field 'x'"),
+        (UDP_REPLY.replace(b"markers", b"marker"), "missing field 'markers'"),
+        (UDP_REPLY + b"fx\r\n1\r\n", "missing field 'fy'"),
+    ],
+)
+def test_bad_udp_replies_say_what_is_missing(data: bytes, message: str) -> None:
+    with pytest.raises(ProtocolError, match=re.escape(message)):
+        protocol.decode_udp_reply(data)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (b"{", "reply is not JSON"),
+        (b"\xff", "reply is not JSON"),
+        (b"[1]", "not a JSON object"),
+        (b'{"seq": 1, "error": 3}', "'error' must be a string"),
+        (b'{"seq": "1", "error": "x"}', "'seq' must be an integer"),
+        (
+            b'{"seq": 1, "x": 0, "y": 0, "theta": 0, "valid": true, "markers": 1, "ms": 1}',
+            "'age_ms' must be a number",
+        ),
+        (
+            b'{"seq": 1, "x": 0, "y": 0, "theta": "0", "valid": true, "markers": 1, "ms": 1, '
+            b'"age_ms": 1}',
+            "'theta' must be a number",
+        ),
+        (
+            b'{"seq": 1, "x": 0, "y": 0, "theta": 0, "valid": 1, "markers": 1, "ms": 1, '
+            b'"age_ms": 1}',
+            "'valid' must be true or false",
+        ),
+        (
+            b'{"seq": 1, "x": 0, "y": 0, "theta": 0, "valid": true, "markers": 1, "ms": 1, '
+            b'"age_ms": 1, "fx": 0}',
+            "'fy' must be a number",
+        ),
+    ],
+)
+def test_bad_zmq_replies_say_what_is_wrong(data: bytes, message: str) -> None:
+    with pytest.raises(ProtocolError, match=re.escape(message)):
+        protocol.decode_zmq_reply(data)
+
+
+def test_the_udp_client_skips_garbage_and_hears_its_server_alone() -> None:
+    good = Reply(seq=1, x=0.5, y=-0.25, theta=1.0, valid=True, markers=2, ms=3.0, age_ms=1.0)
+    with (
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as server,
+        socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger,
+    ):
+        server.bind(("127.0.0.1", 0))
+        server.settimeout(5)
+        with Client(f"udp://127.0.0.1:{server.getsockname()[1]}", timeout=5) as client:
+
+            def answer() -> None:
+                _, address = server.recvfrom(1500)
+                forged = Reply(seq=1, x=9.0, y=9.0, theta=0.0, valid=True, markers=9, ms=0,
+                               age_ms=0)  # fmt: skip
+                stranger.sendto(protocol.encode_udp(forged), address)  # not from the server
+                for junk in (b"seq\r\n1\r\n", b"\x00\xff", b"x\r\n"):
+                    server.sendto(junk, address)
+                server.sendto(protocol.encode_udp(good), address)
+
+            thread = threading.Thread(target=answer)
+            thread.start()
+            reply = client.query((0.0, 0.0, 0.0))
+            thread.join()
+    assert reply == good
+
+
+def test_a_udp_client_with_no_server_times_out() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free once closed: nothing listens there
+    with (
+        Client(f"udp://127.0.0.1:{port}", timeout=0.3) as client,
+        pytest.raises(TimeoutError, match="no reply"),
+    ):
+        client.query((0.0, 0.0, 0.0))
 
 
 def _job(seq: int, t: float) -> Job:

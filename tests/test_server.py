@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zmq
-from test_protocol import simtwo_decode
+from test_protocol import png_announcing, simtwo_decode
 
 import scenes
 from bridge import protocol
@@ -168,6 +168,21 @@ def test_zmq_requests_with_images(
     else:
         _same_estimate((reply.x, reply.y, reply.theta), expected)
         assert reply.markers == expected.markers
+
+
+def test_an_image_announcing_gigabytes_is_refused_unread(server: ServerProcess, pose) -> None:
+    context = zmq.Context.instance()
+    with context.socket(zmq.DEALER) as peer:
+        peer.setsockopt(zmq.LINGER, 0)
+        peer.connect(server.zmq)
+        peer.send_multipart([b"", json.dumps({"seq": 5, "format": "png"}).encode(),
+                             png_announcing(30000, 22500)])  # fmt: skip
+        assert peer.poll(10_000), "no reply"
+        reply = protocol.decode_zmq_reply(peer.recv_multipart()[-1])
+    assert reply.seq == 5
+    assert "more than 4096 pixels a side" in reply.error
+    with Client(server.zmq, timeout=10) as client:
+        assert client.query(pose).ok
 
 
 def test_zmq_requests_with_a_pose_and_from_req_sockets(server: ServerProcess, pose, estimator,
