@@ -330,7 +330,10 @@ def _evaluate(text: str, constants: Mapping[str, float]) -> float:
         value = float(text)
         if math.isfinite(value):
             return value
-    value = _compile(text)(constants)
+    try:
+        value = _compile(text)(constants)
+    except RecursionError:  # parsed and evaluated by recursion: Python's stack is the limit
+        raise ExpressionError(f'expression nested too deeply in "{text[:80]}"') from None
     if not math.isfinite(value):  # only reachable through a non-finite caller-supplied constant
         raise ExpressionError(f'result is not a finite number in "{text}"')
     return value

@@ -118,6 +118,23 @@ def test_failed_expression_takes_the_default_and_warns(tmp_path: Path) -> None:
         scenes.load(tmp_path, strict=True)
 
 
+def test_expressions_nested_past_the_stack_are_expression_errors(tmp_path: Path) -> None:
+    deep, long = "(" * 2000 + "1" + ")" * 2000, "+".join(["1"] * 5000)
+    write(
+        tmp_path,
+        scene__xml="<scene>\n<obstacles file='o.xml'/>\n</scene>",
+        o__xml=f"""<obstacles>
+  <cuboid>
+    <size x='{deep}' y='{long}' z='0.5'/>
+  </cuboid>
+</obstacles>""",
+    )
+    s = scenes.load(tmp_path)
+    assert s.obstacles[0].shape.size == (1.0, 1.0, 0.5)  # SimTwo's defaults, as for any error
+    assert [(w.kind, w.file, w.line) for w in s.warnings] == [("expression", "o.xml", 3)] * 2
+    assert all("nested too deeply" in w.message for w in s.warnings)
+
+
 def test_obstacle_groups_rotate_as_simtwo_does(tmp_path: Path) -> None:
     write(
         tmp_path,
