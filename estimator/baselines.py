@@ -250,7 +250,7 @@ def load_baseline(folder: str | Path) -> MarkerBaseline:
         )  # fmt: skip
     except BaselineError:
         raise
-    except (KeyError, TypeError, ValueError) as e:
+    except (AttributeError, KeyError, TypeError, ValueError) as e:
         raise BaselineError(f'{path}: bad "{field}" field: {e!r}') from e
 
 

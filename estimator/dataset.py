@@ -13,7 +13,7 @@ import csv
 import json
 import os
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
 MANIFEST = "manifest.csv"
@@ -54,6 +54,11 @@ class Row:
     @classmethod
     def from_csv(cls, cells: dict[str, str]) -> Row:
         """A row from csv.DictReader cells; ValueError names the bad field."""
+        file = cells.get("file", "")
+        parts = PurePosixPath(file).parts
+        if len(parts) < 2 or parts[0] != IMAGES or ".." in parts or "\\" in file:
+            # Rows are read and written inside their dataset: a path out of it is refused.
+            raise ValueError(f"bad manifest row: file {file!r} is not a path under {IMAGES}/")
         try:
             return cls(
                 index=int(cells["index"]),
@@ -80,8 +85,11 @@ def read_manifest(folder: Path, *, tolerate_torn_end: bool = False) -> list[Row]
     path = folder / MANIFEST
     if not path.exists():
         return []
-    with path.open(newline="") as f:
-        lines = f.read().splitlines(keepends=True)
+    try:
+        with path.open(newline="") as f:
+            lines = f.read().splitlines(keepends=True)
+    except UnicodeDecodeError as e:
+        raise DatasetError(f"{path}: not text (byte {e.start}: {e.reason})") from e
     if not lines:
         return []
     header = next(csv.reader([lines[0]]))
@@ -146,7 +154,7 @@ def read_info(folder: Path) -> dict[str, Any] | None:
         return None
     try:
         info = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise DatasetError(f"{path}: not a readable dataset description: {e}") from e
     if not isinstance(info, dict) or info.get("format") != FORMAT_VERSION:
         raise DatasetError(f"{path}: not a simtwo-bridge dataset (format {FORMAT_VERSION})")

@@ -159,6 +159,19 @@ def read_info(folder: str | Path) -> dict[str, Any]:
     info = read_description(path, KIND, FORMAT_VERSION, ModelError, "model directory")
     if not isinstance(info.get("network"), dict):
         raise ModelError(f'{path}: no "network" section')
+    for section in ("weights", "dataset"):
+        if not isinstance(info.get(section, {}), dict):
+            raise ModelError(f'{path}: "{section}" is not an object')
+    size = info["network"].get("input_size")
+    if not (
+        isinstance(size, list)
+        and len(size) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
+    ):
+        raise ModelError(f'{path}: "network": "input_size" must be [width, height] in pixels')
+    base = info.get("weights", {}).get("base")
+    if base is not None and not isinstance(base, dict):
+        raise ModelError(f'{path}: "weights": "base" is not an object')
     return info
 
 

@@ -50,8 +50,11 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
             target.parent.mkdir(parents=True, exist_ok=True)
             try:
                 os.link(part.folder / row.file, target)
-            except OSError:
-                shutil.copy2(part.folder / row.file, target)
+            except FileExistsError:
+                raise DatasetError(f"{part.folder}: image {row.file} is in two shards") from None
+            except OSError:  # another file system, or one without hard links
+                with (part.folder / row.file).open("rb") as src, target.open("xb") as dst:
+                    shutil.copyfileobj(src, dst)
             rows.append(row)
     rows.sort(key=lambda r: r.index)
     write_manifest(folder, rows)

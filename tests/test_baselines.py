@@ -188,6 +188,12 @@ def test_bad_baseline_directories_are_refused(bundled, tmp_path) -> None:
     (folder / "baseline.json").write_text(json.dumps(info))
     with pytest.raises(BaselineError, match='bad "mount" field'):
         load_baseline(folder)
+    other = save_baseline(tmp_path / "b", analytic(bundled))
+    info = json.loads((other / "baseline.json").read_text())
+    info["markers"] = []
+    (other / "baseline.json").write_text(json.dumps(info))
+    with pytest.raises(BaselineError, match='bad "markers" field'):
+        load_baseline(other)
     (folder / "baseline.json").write_text("{")
     with pytest.raises(BaselineError, match="not readable as JSON"):
         load_baseline(folder)

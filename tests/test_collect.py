@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ from estimator.collect import collect
 from estimator.dataset import DatasetError, open_dataset, read_info, read_manifest
 from estimator.freespace import STEP_HEIGHT, free_space
 from estimator.sampling import make_spec
+from estimator.shards import merge
 from scenes.world import pb
 
 SIZE = (80, 60)
@@ -194,6 +196,16 @@ def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path) -> None:
     assert read_info(merged)["counts"] == read_info(whole)["counts"]
     # An incomplete set of shards is refused.
     assert main(["collect", "--merge", *map(str, parts[:2]), "--out", str(tmp_path / "m2")]) == 2
+    # So is an image in two shards, instead of one overwriting the other.
+    first = read_manifest(parts[0])[0]
+    (parts[1] / first.file).parent.mkdir(parents=True, exist_ok=True)
+    (parts[1] / first.file).write_bytes((parts[0] / first.file).read_bytes())
+    lines = (parts[1] / "manifest.csv").read_text().splitlines(keepends=True)
+    row = lines[1].split(",")
+    lines[1] = ",".join([row[0], first.file, *row[2:]])
+    (parts[1] / "manifest.csv").write_text("".join(lines))
+    with pytest.raises(DatasetError, match=f"image {first.file} is in two shards"):
+        merge(parts, tmp_path / "m3")
 
 
 def test_rerunning_a_finished_collection_renders_nothing(small: Path, capsys) -> None:
@@ -270,6 +282,20 @@ def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> N
 def test_open_dataset_refuses_broken_ones(tmp_path: Path, small: Path) -> None:
     with pytest.raises(DatasetError, match=r"no dataset\.json"):
         open_dataset(tmp_path)
+    bad = tmp_path / "bad"
+    shutil.copytree(small, bad)
+    lines = (bad / "manifest.csv").read_text().splitlines(keepends=True)
+    for file in ("../../elsewhere.png", "/etc/passwd", "other/x.png"):
+        row = lines[1].split(",")
+        (bad / "manifest.csv").write_text("".join([lines[0], ",".join([row[0], file, *row[2:]])]))
+        with pytest.raises(DatasetError, match=r"manifest\.csv:2: .*not a path under images/"):
+            open_dataset(bad)
+    (bad / "manifest.csv").write_bytes(lines[0].encode() + b"\xff\xfe\n")
+    with pytest.raises(DatasetError, match=r"manifest\.csv: not text"):
+        open_dataset(bad)
+    (bad / "dataset.json").write_bytes(b'{"format": \xff}')
+    with pytest.raises(DatasetError, match=r"dataset\.json: not a readable dataset description"):
+        open_dataset(bad)
 
 
 def test_a_folder_being_written_is_refused(tmp_path: Path, capsys) -> None:

@@ -482,6 +482,11 @@ def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> No
         ("shape", "does not fit"),
         ("missing", "missing"),
         ("base", "the installed one differs"),
+        ("weights-null", '"weights" is not an object'),
+        ("dataset-list", '"dataset" is not an object'),
+        ("base-text", '"base" is not an object'),
+        ("input_size", '"input_size" must be'),
+        ("input_size-zero", '"input_size" must be'),
     ],
 )
 def test_corrupt_or_foreign_model_files_are_refused(
@@ -505,6 +510,18 @@ def test_corrupt_or_foreign_model_files_are_refused(
         (bad / "model.json").write_text(json.dumps(info))
     elif damage == "base":  # trained on other packaged ImageNet weights than those installed
         info["weights"]["base"]["sha256"] = "0" * 64
+        (bad / "model.json").write_text(json.dumps(info))
+    elif damage in ("weights-null", "dataset-list", "base-text", "input_size", "input_size-zero"):
+        if damage == "weights-null":
+            info["weights"] = None
+        elif damage == "dataset-list":
+            info["dataset"] = []
+        elif damage == "base-text":
+            info["weights"]["base"] = "efficientnet"
+        elif damage == "input_size":
+            del info["network"]["input_size"]
+        else:
+            info["network"]["input_size"] = [0, 48]
         (bad / "model.json").write_text(json.dumps(info))
     else:
         (bad / "weights.pt").unlink()
