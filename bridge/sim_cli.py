@@ -8,8 +8,13 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tqdm import tqdm
+
+if TYPE_CHECKING:
+    from bridge.drive import Trajectory
+    from scenes import Scene
 
 ROUTES = "routes"  # folder of a scene with its route files
 
@@ -120,7 +125,7 @@ def _sim(args: argparse.Namespace) -> int:
     return 0 if run.complete else 1
 
 
-def write_outputs(run, scene, out: Path, extra: dict | None = None) -> dict:
+def write_outputs(run: Trajectory, scene: Scene, out: Path, extra: dict | None = None) -> dict:
     """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary.
     `extra` adds to the summary; its "facts", a sentence, replaces the one on the filter."""
     from bridge.drive import errors, write_csv
@@ -145,7 +150,7 @@ def write_outputs(run, scene, out: Path, extra: dict | None = None) -> dict:
     return summary
 
 
-def summary_text(run, summary: dict) -> str:
+def summary_text(run: Trajectory, summary: dict) -> str:
     """The summary as a Markdown table: errors of odometry, estimates and filter."""
     facts = summary.get("facts") or (
         f"Estimates used by the filter: {summary['estimates_accepted']}, gated out: "
@@ -172,7 +177,7 @@ def error_cells(e: dict[str, float]) -> str:
             f"{math.degrees(e['theta_max']):.2f}")  # fmt: skip
 
 
-def plot_paths(run, scene, path: Path) -> Path:
+def plot_paths(run: Trajectory, scene: Scene, path: Path) -> Path:
     """Top view of the field with the true, filtered, odometry and estimated paths."""
     import matplotlib
 

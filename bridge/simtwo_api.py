@@ -55,12 +55,15 @@ class SimTwoAPI:
         return TState2D(p.x, p.y, p.theta)
 
     def GetRobotX(self, R: int) -> float:
+        """Main body x, m, world frame."""
         return self._physics.robot_pose(R).x
 
     def GetRobotY(self, R: int) -> float:
+        """Main body y, m, world frame."""
         return self._physics.robot_pose(R).y
 
     def GetRobotTheta(self, R: int) -> float:
+        """Main body heading, rad, world frame, counter-clockwise from +x."""
         return self._physics.robot_pose(R).theta
 
     def GetRobotVel2D(self, R: int) -> TState2D:
@@ -133,6 +136,7 @@ class SimTwoAPI:
 
     @staticmethod
     def ATan2(y: float, x: float) -> float:
+        """The angle of (x, y), rad, in (−π, π]."""
         return math.atan2(y, x)
 
     @staticmethod
@@ -142,4 +146,5 @@ class SimTwoAPI:
 
     @staticmethod
     def Dist(x: float, y: float) -> float:
+        """√(x² + y²), in the unit of x and y."""
         return math.hypot(x, y)

@@ -16,7 +16,7 @@ import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from tqdm import tqdm
@@ -28,6 +28,10 @@ from estimator.marker_map import learn_map
 from estimator.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
 from scenes import CameraModel, Pose2D
 from scenes.markers import precise_aruco_detector
+
+if TYPE_CHECKING:
+    from estimator.inference import PoseEstimator
+    from scenes import Scene
 
 BASELINE = "baseline.json"
 FOREST = "forest.skops"
@@ -137,7 +141,7 @@ class MarkerBaseline:
         return Estimate(float(pose[0]), float(pose[1]), float(pose[2]), markers, False)
 
 
-def analytic(scene, attitude: str = "rest", fusion: str = "joint") -> MarkerBaseline:
+def analytic(scene: Scene, attitude: str = "rest", fusion: str = "joint") -> MarkerBaseline:
     """The analytic baseline of a scene: its decodable markers' corners, its camera."""
     if scene.camera is None:
         raise ValueError(f"scene {scene.folder} has no <camera> shell")
@@ -158,7 +162,7 @@ def observe(
 
 def train_baseline(
     method: str,
-    scene,
+    scene: Scene,
     attitude: str,
     size: tuple[int, int],
     sightings: Sequence[list[Sighting]],
@@ -281,8 +285,8 @@ def is_baseline(spec: str | Path) -> bool:
 
 
 def load_estimator(
-    spec: str | Path, scene=None, runtime: str = "torch", threads: int | None = None
-):
+    spec: str | Path, scene: Scene | None = None, runtime: str = "torch", threads: int | None = None
+) -> MarkerBaseline | PoseEstimator:
     """Any pose estimator by name: ``analytic`` (the scene's, default the bundled one), a
     baseline directory, or a CNN model directory (`PoseEstimator.load`, warning when it was
     trained on another scene than `scene`)."""

@@ -10,11 +10,15 @@ import os
 import tempfile
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from estimator.features import file_sha256
 from estimator.modeldir import WEIGHTS, LoadedModel, load_model
+
+if TYPE_CHECKING:
+    import onnxruntime
 
 log = logging.getLogger(__name__)
 OPSET = 18
@@ -61,7 +65,7 @@ def export_onnx(model_dir: str | Path | LoadedModel, path: str | Path) -> Path:
     return path
 
 
-def onnx_session(loaded: LoadedModel, threads: int | None = None):
+def onnx_session(loaded: LoadedModel, threads: int | None = None) -> onnxruntime.InferenceSession:
     """An onnxruntime session of `loaded`'s whole graph (input and output as `export_onnx`
     writes them), with `threads` intra-op threads (default: onnxruntime's).
 

@@ -9,10 +9,14 @@ maps it to (x, y, cos θ, sin θ); θ is decoded with atan2.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from estimator.pnp import Sighting, marker_in_camera
+
+if TYPE_CHECKING:
+    from sklearn.ensemble import RandomForestRegressor
 
 COLUMNS = 7  # tx, ty, tz, rx, ry, rz, detected
 
@@ -39,7 +43,9 @@ def marker_features(
     return row.ravel()
 
 
-def fit_forest(features: np.ndarray, poses: np.ndarray, seed: int = 0, trees: int = 100):
+def fit_forest(
+    features: np.ndarray, poses: np.ndarray, seed: int = 0, trees: int = 100
+) -> RandomForestRegressor:
     """A RandomForestRegressor from feature rows (N, F) to poses (N, 3: x m, y m, θ rad)."""
     from sklearn.ensemble import RandomForestRegressor
 
@@ -48,7 +54,7 @@ def fit_forest(features: np.ndarray, poses: np.ndarray, seed: int = 0, trees: in
     return forest.fit(features, targets)
 
 
-def forest_poses(forest, features: np.ndarray) -> np.ndarray:
+def forest_poses(forest: RandomForestRegressor, features: np.ndarray) -> np.ndarray:
     """Poses (N, 3: x m, y m, θ rad) the forest predicts for feature rows (N, F)."""
     out = forest.predict(np.atleast_2d(features))
     theta = np.arctan2(out[:, 3], out[:, 2])
