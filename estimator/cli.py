@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -72,8 +76,8 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
         description="Train the position and orientation heads on a dataset: features of the "
         "frozen backbone are cached in DATASET/features/, the usable images are split 80/10/10 "
         "and the whole procedure is repeated --repeats times (mean ± std in the report). The "
-        "first repetition's model is saved in --out. Ctrl-C after the first epoch stops the "
-        "training and saves the best epoch so far (exit status 130).",
+        "first repetition's model is saved in --out. Ctrl-C (or SIGINT or SIGTERM) after the "
+        "first epoch stops the training and saves the best epoch so far (exit status 130).",
     )
     t.add_argument("dataset", type=Path, help="dataset directory")
     t.add_argument("--out", type=Path, required=True, help="model directory to write")
@@ -196,7 +200,8 @@ def _train(args: argparse.Namespace) -> int:
         config = resolve_config(args.preset or "default", **overrides)
     if args.head:
         config = replace(config, head=replace(config.head, kind=args.head))
-    result = train(args.dataset, config, progress=not args.quiet)
+    with _stopped_by_signals():
+        result = train(args.dataset, config, progress=not args.quiet)
     out = save_training(result, args.out, progress=not args.quiet)
     print((out / "report.md").read_text().split("## Error distribution")[0].rstrip())
     print(f"\nwrote {out}")
@@ -205,6 +210,26 @@ def _train(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
         return 130
     return 0
+
+
+@contextlib.contextmanager
+def _stopped_by_signals() -> Iterator[None]:
+    """SIGTERM, and SIGINT also where the shell started the job ignoring it (``cmd &``), stop
+    a training as Ctrl-C does: the best epoch is kept. Both are restored afterwards, so a
+    signal while the model is written does not cut it short."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set handlers
+        return
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 def _evaluate(args: argparse.Namespace) -> int:

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pickle
 import shutil
+import signal
 import threading
 import time
 from dataclasses import asdict, replace
@@ -550,6 +552,33 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
     del info["dataset"]["attitude"]
     (old / "model.json").write_text(json.dumps(info))
     assert PoseEstimator.load(old).attitude == "placed"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_a_background_training_as_ctrl_c_does(
+    tiny: Path, tmp_path: Path, monkeypatch, signum: int
+) -> None:
+    import estimator.train as training
+
+    validate = training._val_mae
+    calls = {"n": 0}
+
+    def val_mae(*args):
+        calls["n"] += 1
+        if calls["n"] == 3:  # `kill` from another shell during the third epoch
+            os.kill(os.getpid(), signum)
+        return validate(*args)
+
+    monkeypatch.setattr(training, "_val_mae", val_mae)
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell starts `cmd &`
+    try:
+        out = tmp_path / "m"
+        assert main(["train", str(tiny), "--out", str(out), "--epochs", "8", "--quiet"]) == 130
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # restored
+    finally:
+        signal.signal(signal.SIGINT, before)
+    [rep] = json.loads((out / "model.json").read_text())["training"]["repetitions"]
+    assert rep["models"][0]["interrupted"] and rep["models"][0]["epochs"] == 2
 
 
 def test_an_interrupted_training_keeps_its_best_epoch(
