@@ -30,6 +30,7 @@ from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import save_training
+from estimator.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from estimator.train import predict_features, resolve_config, train
 from scenes.markers import aruco_detector, decoded_ids
 
@@ -474,6 +475,16 @@ def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> No
     assert len(full) == info["weights"]["total"]
 
 
+# model.json sections of the wrong type, each made by one edit of a good model.json
+MODEL_JSON_DAMAGE = {
+    "weights-null": lambda info: info.update(weights=None),
+    "dataset-list": lambda info: info.update(dataset=[]),
+    "base-text": lambda info: info["weights"].update(base="efficientnet"),
+    "input_size": lambda info: info["network"].pop("input_size"),
+    "input_size-zero": lambda info: info["network"].update(input_size=[0, 48]),
+}
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
@@ -513,17 +524,8 @@ def test_corrupt_or_foreign_model_files_are_refused(
     elif damage == "base":  # trained on other packaged ImageNet weights than those installed
         info["weights"]["base"]["sha256"] = "0" * 64
         (bad / "model.json").write_text(json.dumps(info))
-    elif damage in ("weights-null", "dataset-list", "base-text", "input_size", "input_size-zero"):
-        if damage == "weights-null":
-            info["weights"] = None
-        elif damage == "dataset-list":
-            info["dataset"] = []
-        elif damage == "base-text":
-            info["weights"]["base"] = "efficientnet"
-        elif damage == "input_size":
-            del info["network"]["input_size"]
-        else:
-            info["network"]["input_size"] = [0, 48]
+    elif damage in MODEL_JSON_DAMAGE:
+        MODEL_JSON_DAMAGE[damage](info)
         (bad / "model.json").write_text(json.dumps(info))
     else:
         (bad / "weights.pt").unlink()
@@ -554,22 +556,31 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
     assert PoseEstimator.load(old).attitude == "placed"
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_a_signal_stops_a_background_training_as_ctrl_c_does(
-    tiny: Path, tmp_path: Path, monkeypatch, signum: int
-) -> None:
+def _in_epoch(monkeypatch, n: int, action) -> None:
+    """Call `action` during the n-th epoch of the trainings that follow (counted over every
+    model and repetition), as a Ctrl-C or a `kill` would come."""
     import estimator.train as training
 
-    validate = training._val_mae
     calls = {"n": 0}
 
     def val_mae(*args):
         calls["n"] += 1
-        if calls["n"] == 3:  # `kill` from another shell during the third epoch
-            os.kill(os.getpid(), signum)
-        return validate(*args)
+        if calls["n"] == n:
+            action()
+        return VAL_MAE(*args)
 
     monkeypatch.setattr(training, "_val_mae", val_mae)
+
+
+def _ctrl_c() -> None:
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_a_background_training_as_ctrl_c_does(
+    tiny: Path, tmp_path: Path, monkeypatch, signum: int
+) -> None:
+    _in_epoch(monkeypatch, 3, lambda: os.kill(os.getpid(), signum))  # `kill` from a shell
     before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell starts `cmd &`
     try:
         out = tmp_path / "m"
@@ -584,22 +595,8 @@ def test_a_signal_stops_a_background_training_as_ctrl_c_does(
 def test_an_interrupted_training_keeps_its_best_epoch(
     tiny: Path, tmp_path: Path, monkeypatch, capsys
 ) -> None:
-    import estimator.train as training
-
-    validate = training._val_mae
-    calls = {"n": 0}
-
-    def ctrl_c_in_epoch(n: int):
-        def val_mae(*args):
-            calls["n"] += 1
-            if calls["n"] == n:
-                raise KeyboardInterrupt  # as Ctrl-C during that epoch
-            return validate(*args)
-
-        return val_mae
-
     # Ctrl-C in the third epoch of the first repetition: two whole epochs, the best one kept.
-    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(3))
+    _in_epoch(monkeypatch, 3, _ctrl_c)
     out = tmp_path / "m"
     args = ["train", str(tiny), "--out", str(out), "--repeats", "2", "--epochs", "8", "--quiet"]
     assert main(args) == 130
@@ -613,8 +610,7 @@ def test_an_interrupted_training_keeps_its_best_epoch(
     pose = PoseEstimator.load(out).predict_batch([load_image(tiny / test[0])])[0]
     assert np.isfinite(pose).all()
     # Ctrl-C before one whole epoch: nothing to keep, and nothing is written.
-    calls["n"] = 0
-    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(1))
+    _in_epoch(monkeypatch, 1, _ctrl_c)
     assert main([*args[:3], str(tmp_path / "none"), *args[4:]]) == 130
     assert not (tmp_path / "none").exists()
     # Two models per repetition (position, then orientation), interrupted in the second
@@ -622,8 +618,7 @@ def test_an_interrupted_training_keeps_its_best_epoch(
     # out; the first, whole, is kept.
     config = resolve_config("default", joint=False, repeats=2, max_epochs=3)
     epochs = config.max_epochs * len(config.targets)  # per repetition
-    calls["n"] = 0
-    monkeypatch.setattr(training, "_val_mae", ctrl_c_in_epoch(epochs + 2))
+    _in_epoch(monkeypatch, epochs + 2, _ctrl_c)
     result = train(tiny, config, progress=False, log=lambda _: None)
     [kept] = result.repetitions
     assert result.interrupted and [f.interrupted for f in kept.fits] == [False, False]
