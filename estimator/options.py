@@ -3,6 +3,6 @@
 PRESETS = ("default", "paper")
 HEADS = ("paper", "spatial", "pooled")
 TARGETS = ("position", "orientation")
-LOSSES = ("mse", "huber")
+LOSSES = ("mse", "huber", "l1")
 BACKBONES = ("efficientnet_lite0", "vgg16", "vgg16_torchvision")
 RUNTIMES = ("onnx", "torch")  # what runs the network at inference (estimator.inference)

@@ -35,8 +35,10 @@ class TrainConfig:
 
     input_size: (width, height) px the images are resized to, None for as stored.
     joint: one head for all targets (one backbone pass, one model) instead of one per target.
-    loss: ``mse``, or ``huber`` (quadratic up to 3 mm or 1°, linear beyond, so a few gross
-    errors do not dominate); residuals in units of 3 mm and 1° (LOSS_UNIT_M, LOSS_UNIT_DEG).
+    loss: ``mse``; ``huber`` (quadratic up to 3 mm or 1°, linear beyond, so a few gross
+    errors do not dominate); or ``l1`` (the absolute error: what MAE measures, for errors
+    well under 3 mm where Huber is all quadratic); residuals in units of 3 mm and 1°
+    (LOSS_UNIT_M, LOSS_UNIT_DEG).
     standardize: code positions by the training part's mean and standard deviation instead
     of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
@@ -450,6 +452,8 @@ def _loss(
         residual = residual / LOSS_UNIT_DEG
     if config.loss == "mse":
         return residual.pow(2).mean()
+    if config.loss == "l1":
+        return residual.abs().mean()
     return torch.nn.functional.huber_loss(residual, torch.zeros_like(residual), delta=1.0)
 
 

@@ -30,8 +30,8 @@ from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import save_training
+from estimator.train import TrainConfig, _loss, predict_features, resolve_config, train
 from estimator.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
-from estimator.train import predict_features, resolve_config, train
 from scenes.markers import aruco_detector, decoded_ids
 
 
@@ -166,6 +166,30 @@ def test_standardised_positions_round_trip() -> None:
     np.testing.assert_allclose(coding.decode("position", coded).numpy(), xy, atol=1e-12)
     # As model.json stores it.
     assert TargetCoding(**json.loads(json.dumps(asdict(coding)))) == coding
+
+
+def test_each_loss_weighs_residuals_in_units_of_3_mm_and_1_degree() -> None:
+    # Positions coded at 100 per metre: residuals of 1.5 mm and 6 mm are 0.5 and 2 units.
+    coding = TargetCoding(position_scale=(100.0, 100.0))
+    out = torch.tensor([[0.15, 0.0]])
+    goal = torch.tensor([[0.0, -0.6]])
+    expected = {
+        "mse": (0.5**2 + 2**2) / 2,
+        "huber": (0.5 * 0.5**2 + (2 - 0.5)) / 2,  # quadratic up to 1 unit, linear beyond
+        "l1": (0.5 + 2) / 2,
+    }
+    for loss, value in expected.items():
+        config = TrainConfig(loss=loss)
+        got = float(_loss(config, coding, "position", out, goal))
+        assert got == pytest.approx(value, rel=1e-5), loss
+    # On the circle a chord of 2° is close to 2 units.
+    chord = torch.tensor([[math.cos(math.radians(2)) - 1, math.sin(math.radians(2))]])
+    got = float(_loss(TrainConfig(loss="l1"), coding, "orientation", chord, torch.zeros(1, 2)))
+    assert got == pytest.approx(
+        (1 - math.cos(math.radians(2)) + math.sin(math.radians(2))) * 180 / math.pi / 2, rel=1e-6
+    )
+    with pytest.raises(ValueError, match="loss 'l2'"):
+        TrainConfig(loss="l2")
 
 
 def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
