@@ -1,8 +1,10 @@
 """Pose queries and their replies, and their two wire forms (docs/protocol.md).
 
-- UDP, SimTwo's text convention (`bridge.textproto`): a request datagram holds ``seq`` and
-  optionally the robot's true pose ``x``, ``y``, ``theta``; a reply holds ``seq``, ``x``, ``y``,
-  ``theta``, ``valid``, ``markers``, ``ms``, ``age_ms``, or ``seq`` and ``error``.
+- UDP, SimTwo's text convention (`bridge.textproto`): a request datagram holds ``seq``,
+  optionally the robot's true pose ``x``, ``y``, ``theta``, and optionally the encoder counts
+  ``odo_left``, ``odo_right`` of the last control period; a reply holds ``seq``, ``x``, ``y``,
+  ``theta``, ``valid``, ``markers``, ``ms``, ``age_ms`` (and the filtered pose ``fx``, ``fy``,
+  ``ftheta`` when the request had counts), or ``seq`` and ``error``.
 - ZeroMQ: a JSON header (``seq``; a ``pose`` object, or an image ``format``, ``width`` and
   ``height``), then the image bytes as a second part; the reply is one JSON object with the
   fields of the UDP reply.

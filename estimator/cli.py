@@ -1,4 +1,5 @@
-"""The ``collect`` and ``dataset`` commands."""
+"""The estimator's commands: ``collect``, ``dataset``, ``train``, ``evaluate``, ``predict``,
+``export`` and ``compare``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The dataset directory: images/, manifest.csv and dataset.json (design.md, "Files on disk").
+"""The dataset directory: images/, manifest.csv and dataset.json (docs/datasets.md).
 
 manifest.csv has one row per image: index (position in the sampling spec), file (relative
 to the directory), x, y (m), theta (rad), ix, iy, k (grid and heading indices, -1 for

@@ -22,10 +22,10 @@ from estimator.options import HEADS
 class HeadSpec:
     """How a head is built.
 
-    kind: ``paper`` (flatten, then dense 4096-4096-1072 each followed by a 0.2 dropout, then
-    a linear output: the paper's Fig. 5), ``spatial`` (a 1×1 convolution to `reduce` channels
-    keeps the map's layout, then one hidden layer of `hidden`), ``pooled`` (global average
-    pooling, then one hidden layer).
+    kind: ``paper`` (flatten, then dense 4096-4096-1072 each followed by a `dropout` dropout,
+    0.2 in the paper preset, then a linear output: the paper's Fig. 5), ``spatial`` (a 1×1
+    convolution to `reduce` channels keeps the map's layout, then one hidden layer of
+    `hidden`), ``pooled`` (global average pooling, then one hidden layer).
     """
 
     kind: str = "spatial"

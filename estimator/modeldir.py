@@ -1,4 +1,4 @@
-"""The model directory (design.md, "Files on disk"): ``weights.pt`` and ``model.json``.
+"""The model directory (docs/estimator.md): ``weights.pt`` and ``model.json``.
 
 ``weights.pt`` is a plain state_dict of the pose model (backbone, tail, heads), read with
 ``torch.load(..., weights_only=True)``: nothing but tensors is ever unpickled. For

@@ -41,8 +41,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "one")  # fmt: skip
     r.add_argument("--udp-wait-ms", type=int, default=2000, metavar="MS",
                    help="before each Control call, wait at most this long for the replies to "
-                   "the last call's datagrams (default 2000; 0: do not wait, as in real "
-                   "time)")  # fmt: skip
+                   "the datagrams of the last three calls (default 2000; 0: do not wait, as "
+                   "in real time)")  # fmt: skip
     r.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
                    help="a scene constant for GetSceneConstant, over the scene's "
                    "(repeatable)")  # fmt: skip

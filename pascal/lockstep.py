@@ -67,7 +67,8 @@ class Host:
 
     `udp` = (address, port) binds the script socket there (port 0: any free one; None: no
     socket, as SimTwo with "UDP Connect" unticked); `udp_wait` (s) bounds the wait for the
-    replies to the last call's datagrams. `constants` are what GetSceneConstant reads.
+    replies to the datagrams of the host's last three calls (its `OwedCalls`). `constants`
+    are what GetSceneConstant reads.
     `timeout` (s) bounds one Control call beyond its UDP wait: a script that loops for ever
     is stopped.
     """

@@ -44,7 +44,8 @@ class Pose2D:
     """A robot pose as SimTwo's GetRobotPos2D reports it.
 
     x, y: position of the robot's main body (m, world frame); theta: heading of the main
-    body's local +x axis (rad, counter-clockwise, wrapped to (-pi, pi]).
+    body's local +x axis (rad, counter-clockwise; by convention in (-pi, pi], as SimTwo reports
+    it, but not wrapped here: `scenes.transforms.wrap_angle` does that).
     """
 
     x: float
