@@ -182,7 +182,8 @@ def test_each_loss_weighs_residuals_in_units_of_3_mm_and_1_degree() -> None:
         config = TrainConfig(loss=loss)
         got = float(_loss(config, coding, "position", out, goal))
         assert got == pytest.approx(value, rel=1e-5), loss
-    # On the circle a chord of 2° is close to 2 units.
+    # On the circle the residual is the (cos θ, sin θ) chord in degrees: for a 2° error about
+    # 0.03 and 2 units, the sine part carrying the angle.
     chord = torch.tensor([[math.cos(math.radians(2)) - 1, math.sin(math.radians(2))]])
     got = float(_loss(TrainConfig(loss="l1"), coding, "orientation", chord, torch.zeros(1, 2)))
     assert got == pytest.approx(
