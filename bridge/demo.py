@@ -1,4 +1,4 @@
-"""The ``demo`` command: the whole system on the bundled scene, in under a minute on 2 cores.
+"""The ``demo`` command: the whole system on the bundled scene, in about a minute on 2 cores.
 
 1. the pose model shipped with the bundled scene (trained on the whole field; how to make it
    again: docs/estimator.md);
