@@ -104,6 +104,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    "(brightness, contrast, blur, noise, occlusion, JPEG; default 0)")  # fmt: skip
     t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
     t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
+    t.add_argument("--dropout", type=float, metavar="P",
+                   help="the head's dropout probability (default: the preset's, 0.2 paper, 0 "
+                   "default); it has no weights, so a warm start may change it")  # fmt: skip
     t.add_argument("--epochs", type=int, help="at most this many epochs (default 200)")
     t.add_argument("--batch-size", type=int, help="default: the preset's (32 paper, 64 default)")
     t.add_argument("--lr", type=float, help="initial learning rate (default: the preset's)")
@@ -201,6 +204,8 @@ def _train(args: argparse.Namespace) -> int:
         config = resolve_config(args.preset or "default", **overrides)
     if args.head:
         config = replace(config, head=replace(config.head, kind=args.head))
+    if args.dropout is not None:
+        config = replace(config, head=replace(config.head, dropout=args.dropout))
     with _stopped_by_signals():
         result = train(args.dataset, config, progress=not args.quiet)
     out = save_training(result, args.out, progress=not args.quiet)

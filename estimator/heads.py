@@ -36,6 +36,8 @@ class HeadSpec:
     def __post_init__(self) -> None:
         if self.kind not in HEADS:
             raise ValueError(f"head {self.kind!r}: expected one of {', '.join(HEADS)}")
+        if not 0 <= self.dropout < 1:
+            raise ValueError(f"dropout {self.dropout}: expected a probability in [0, 1)")
 
 
 @dataclass(frozen=True)

@@ -231,6 +231,9 @@ def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -
         raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
                          f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
     heads = copy.deepcopy(loaded.model.heads)
+    for m in heads.modules():  # dropout has no weights: a warm start may change it
+        if isinstance(m, torch.nn.Dropout):
+            m.p = config.head.dropout
     if config.tail_blocks > k:
         heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.tail_blocks)
     for p in heads.parameters():

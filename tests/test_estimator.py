@@ -428,6 +428,30 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
     assert not (tmp_path / "bad").exists()
 
 
+def test_a_warm_start_may_change_the_heads_dropout(
+    tiny: Path, model_dir: Path, tmp_path, capsys
+) -> None:
+    base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
+            "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
+    losses = {}
+    for p in (0.0, 0.5):
+        out = tmp_path / f"p{p}"
+        assert main([*base, "--dropout", str(p), "--out", str(out)]) == 0
+        info = json.loads((out / "model.json").read_text())
+        assert info["training"]["config"]["head"]["dropout"] == p
+        [fit] = info["training"]["repetitions"][0]["models"]
+        losses[p] = fit["history"][0]["loss"]
+        dropouts = [m for m in load_model(out).model.heads.modules()
+                    if isinstance(m, torch.nn.Dropout)]  # fmt: skip
+        assert dropouts and all(m.p == p for m in dropouts)
+    # The same weights, barely moved: only dropping half the head's inputs raises the loss.
+    assert losses[0.5] > 1.5 * losses[0.0]
+    capsys.readouterr()
+    assert main([*base, "--dropout", "1", "--out", str(tmp_path / "bad")]) == 2
+    assert "dropout 1.0: expected a probability in [0, 1)" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_a_warm_start_may_fine_tune_more_blocks(tiny: Path, tmp_path) -> None:
     config = resolve_config("default", tail_blocks=1, repeats=1, max_epochs=4)
     first = save_training(train(tiny, config, progress=False, log=lambda _: None),
