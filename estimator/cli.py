@@ -107,6 +107,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--dropout", type=float, metavar="P",
                    help="the head's dropout probability (default: the preset's, 0.2 paper, 0 "
                    "default); it has no weights, so a warm start may change it")  # fmt: skip
+    t.add_argument("--weight-decay", type=float, metavar="W",
+                   help="AdamW's decoupled weight decay on the weight matrices and kernels, "
+                   "per unit learning rate (default 0: Adam)")  # fmt: skip
     t.add_argument("--epochs", type=int, help="at most this many epochs (default 200)")
     t.add_argument("--batch-size", type=int, help="default: the preset's (32 paper, 64 default)")
     t.add_argument("--lr", type=float, help="initial learning rate (default: the preset's)")
@@ -190,6 +193,7 @@ def _train(args: argparse.Namespace) -> int:
         "loss": args.loss,
         "max_epochs": args.epochs,
         "augment": args.augment,
+        "weight_decay": args.weight_decay,
         "batch_size": args.batch_size,
         "lr": args.lr,
         "seed": args.seed,

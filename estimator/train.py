@@ -46,6 +46,9 @@ class TrainConfig:
     augment: perturbed copies of every training image trained on besides the image itself
     (``--augment``; `perturb.augment`: brightness, contrast, blur, noise, occlusion, JPEG),
     their trunk features cached like the clean ones; validation and test images stay clean.
+    weight_decay: decoupled weight decay (AdamW) per unit learning rate on the tail's and
+    heads' weight matrices and kernels (``--weight-decay``); 0 is plain Adam. Biases and
+    batch-norm scales are not decayed.
     init: a model directory whose tail and heads (and target coding) each repetition starts
     from instead of random weights (``--init``): a warm start, e.g. on re-rendered data. Its
     architecture must be this configuration's; see `init_config`.
@@ -74,6 +77,7 @@ class TrainConfig:
     keep_ambiguous: bool | None = None
     standardize: bool = True
     augment: int = 0
+    weight_decay: float = 0.0
     init: str | None = None
 
     def __post_init__(self) -> None:
@@ -88,6 +92,8 @@ class TrainConfig:
             raise ValueError(f"split {self.split}: expected three positive fractions summing to 1")
         if self.augment < 0:
             raise ValueError(f"augment {self.augment}: expected 0 or more copies")
+        if not self.weight_decay >= 0:
+            raise ValueError(f"weight_decay {self.weight_decay}: expected 0 or more")
         if self.tail_blocks and not self.joint:
             raise ValueError("fine-tuning trains one shared tail: it needs a joint head")
 
@@ -460,6 +466,19 @@ def _loss(
     return torch.nn.functional.huber_loss(residual, torch.zeros_like(residual), delta=1.0)
 
 
+def optimizer(params: list[torch.nn.Parameter], config: TrainConfig) -> torch.optim.Optimizer:
+    """Adam at `config.lr`; with `config.weight_decay`, AdamW decaying only the weight
+    matrices and convolution kernels (the usual practice: biases and batch-norm scales are
+    few, and shrinking them restrains no capacity)."""
+    if not config.weight_decay:
+        return torch.optim.Adam(params, lr=config.lr)
+    groups = [
+        {"params": [p for p in params if p.ndim > 1], "weight_decay": config.weight_decay},
+        {"params": [p for p in params if p.ndim <= 1], "weight_decay": 0.0},
+    ]
+    return torch.optim.AdamW(groups, lr=config.lr)
+
+
 def fit(
     heads: PoseHeads,
     targets: tuple[str, ...],
@@ -482,8 +501,7 @@ def fit(
     only = None if heads.joint else targets[0]
     names = ["joint"] if heads.joint else list(targets)
     modules = [heads.tail] + [heads.heads[n] for n in names]
-    params = [p for m in modules for p in m.parameters() if p.requires_grad]
-    opt = torch.optim.Adam(params, lr=config.lr)
+    opt = optimizer([p for m in modules for p in m.parameters() if p.requires_grad], config)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(
         opt,
         mode="min",

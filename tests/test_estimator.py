@@ -30,7 +30,14 @@ from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import save_training
-from estimator.train import TrainConfig, _loss, predict_features, resolve_config, train
+from estimator.train import (
+    TrainConfig,
+    _loss,
+    optimizer,
+    predict_features,
+    resolve_config,
+    train,
+)
 from estimator.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from scenes.markers import aruco_detector, decoded_ids
 
@@ -191,6 +198,25 @@ def test_each_loss_weighs_residuals_in_units_of_3_mm_and_1_degree() -> None:
     )
     with pytest.raises(ValueError, match="loss 'l2'"):
         TrainConfig(loss="l2")
+
+
+def test_weight_decay_shrinks_the_weight_matrices_only() -> None:
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(8, 8), torch.nn.BatchNorm1d(8))
+    params = list(net.parameters())
+    start = [p.detach().clone() for p in params]
+    # No gradient at all: whatever moves is the decay, lr × W of the weight per step.
+    opt = optimizer(params, TrainConfig(lr=0.1, weight_decay=0.5))
+    for p in params:
+        p.grad = torch.zeros_like(p)
+    opt.step()
+    weight, bias, scale, shift = (p.detach() for p in params)
+    assert torch.allclose(weight, start[0] * (1 - 0.1 * 0.5))
+    for p, p0 in zip((bias, scale, shift), start[1:], strict=True):
+        assert torch.equal(p, p0)
+    assert type(optimizer(params, TrainConfig())) is torch.optim.Adam
+    with pytest.raises(ValueError, match="weight_decay -1"):
+        TrainConfig(weight_decay=-1)
 
 
 def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
@@ -428,23 +454,26 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
     assert not (tmp_path / "bad").exists()
 
 
-def test_a_warm_start_may_change_the_heads_dropout(
+def test_a_warm_start_may_change_its_regularisation(
     tiny: Path, model_dir: Path, tmp_path, capsys
 ) -> None:
     base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
             "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
     losses = {}
-    for p in (0.0, 0.5):
+    for p, decay in ((0.0, 0.0), (0.5, 1e-3)):
         out = tmp_path / f"p{p}"
-        assert main([*base, "--dropout", str(p), "--out", str(out)]) == 0
-        info = json.loads((out / "model.json").read_text())
-        assert info["training"]["config"]["head"]["dropout"] == p
-        [fit] = info["training"]["repetitions"][0]["models"]
+        args = ["--dropout", str(p), "--weight-decay", str(decay), "--out", str(out)]
+        assert main([*base, *args]) == 0
+        training = json.loads((out / "model.json").read_text())["training"]
+        config = training["config"]
+        assert (config["head"]["dropout"], config["weight_decay"]) == (p, decay)
+        [fit] = training["repetitions"][0]["models"]
         losses[p] = fit["history"][0]["loss"]
         dropouts = [m for m in load_model(out).model.heads.modules()
                     if isinstance(m, torch.nn.Dropout)]  # fmt: skip
         assert dropouts and all(m.p == p for m in dropouts)
-    # The same weights, barely moved: only dropping half the head's inputs raises the loss.
+    # The same weights, barely moved (nor decayed, at this rate): only dropping half the
+    # head's inputs raises the loss.
     assert losses[0.5] > 1.5 * losses[0.0]
     capsys.readouterr()
     assert main([*base, "--dropout", "1", "--out", str(tmp_path / "bad")]) == 2
