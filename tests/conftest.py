@@ -13,10 +13,21 @@ import scenes
 _DEFAULT_SCENES = Path(__file__).resolve().parents[1].parent / "shared" / "simtwo-scenes"
 
 
+_SCENE_FOLDERS = ("RobotFactoryPro2022", "RobotFactoryLite2022", "base", "default", "CartPole")
+
+
 def simtwo_scenes_folder() -> Path | None:
-    """$SIMTWO_SCENES, else ../shared/simtwo-scenes beside the checkout; None if absent."""
-    folder = Path(os.environ.get("SIMTWO_SCENES", _DEFAULT_SCENES))
-    return folder if (folder / "RobotFactoryPro2022" / "scene.xml").is_file() else None
+    """$SIMTWO_SCENES, else ../shared/simtwo-scenes beside the checkout; None if the default
+    is absent. A $SIMTWO_SCENES without all the scene folders is an error, not a skip: a
+    mistyped path must not skip the compatibility suite."""
+    given = os.environ.get("SIMTWO_SCENES")
+    folder = Path(given or _DEFAULT_SCENES)
+    missing = [n for n in _SCENE_FOLDERS if not (folder / n / "scene.xml").is_file()]
+    if not missing:
+        return folder
+    if given:
+        pytest.fail(f"SIMTWO_SCENES={given}: no scene.xml in {', '.join(missing)}", pytrace=False)
+    return None
 
 
 @pytest.fixture(scope="session")
@@ -25,7 +36,7 @@ def simtwo_scenes() -> Path:
     if folder is None:
         pytest.skip(
             "SimTwo's scene folders are not here: set SIMTWO_SCENES to a folder holding "
-            "RobotFactoryPro2022/, RobotFactoryLite2022/, base/, default/ and CartPole/"
+            f"{', '.join(n + '/' for n in _SCENE_FOLDERS)}"
         )
     return folder
 

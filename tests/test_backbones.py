@@ -163,7 +163,8 @@ def test_lite0_loader_is_strict(tmp_path: Path) -> None:
 # torch 2.13's exporter calls its own deprecated pytree API (estimator.export filters it too).
 @pytest.mark.filterwarnings("ignore:.*LeafSpec.*:FutureWarning")
 def test_lite0_onnx_export_matches(lite0, tmp_path: Path) -> None:
-    onnxruntime = pytest.importorskip("onnxruntime")
+    import onnxruntime  # a dependency: missing, it is a failure, not a skip
+
     x = preprocess_lite0(_rgb(48, 64, seed=3))
     path = tmp_path / "lite0.onnx"
     torch.onnx.export(lite0, (x,), path, input_names=["image"], verbose=False)
@@ -197,7 +198,10 @@ def test_vgg16_loads_torchvision_state_dict(vgg16_file: Path, vgg16_state) -> No
 def test_vgg16_loads_features_only(tmp_path: Path, vgg16_state) -> None:
     path = tmp_path / "features.pth"
     torch.save({k: v for k, v in vgg16_state.items() if k.startswith("features.")}, path)
-    assert isinstance(load_vgg16(path), VGG16Features)
+    model = load_vgg16(path)
+    for k, v in vgg16_state.items():
+        if k.startswith("features."):
+            assert torch.equal(model.state_dict()[k], v), k
 
 
 @pytest.mark.parametrize(("height", "width"), [(32, 32), (70, 50), (168, 224)])

@@ -145,7 +145,7 @@ def _same_dataset(a: Path, b: Path) -> None:
     assert files_a == files_b
 
 
-def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path) -> None:
+def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path, capsys) -> None:
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     assert main(_cli(whole, "--workers", "1")) == 0
     exe = [sys.executable, "-m", "bridge.cli", *_cli(killed, "--workers", "2")]
@@ -161,8 +161,11 @@ def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path) -> None:
     finally:
         proc.wait(timeout=30)
     assert read_info(killed)["status"] == "incomplete"
-    assert len(read_manifest(killed, tolerate_torn_end=True)) < 200
+    kept, total = len(read_manifest(killed, tolerate_torn_end=True)), len(read_manifest(whole))
+    assert 40 <= kept < total
+    capsys.readouterr()
     assert main(_cli(killed, "--workers", "2")) == 0
+    assert f" {total - kept} rendered now" in capsys.readouterr().out  # only the rest
     _same_dataset(whole, killed)
 
 
@@ -179,7 +182,7 @@ def test_torn_manifest_line_is_recovered(tmp_path: Path) -> None:
     assert (out / "manifest.csv").read_bytes() == reference
 
 
-def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path) -> None:
+def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path, capsys) -> None:
     whole = tmp_path / "whole"
     assert main(_cli(whole, "--workers", "1")) == 0
     parts = []
@@ -195,7 +198,10 @@ def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path) -> None:
     _same_dataset(whole, merged)
     assert read_info(merged)["counts"] == read_info(whole)["counts"]
     # An incomplete set of shards is refused.
+    capsys.readouterr()
     assert main(["collect", "--merge", *map(str, parts[:2]), "--out", str(tmp_path / "m2")]) == 2
+    assert "shards do not make the whole: missing [3]" in capsys.readouterr().err
+    assert not (tmp_path / "m2").exists()
     # So is an image in two shards, instead of one overwriting the other.
     first = read_manifest(parts[0])[0]
     (parts[1] / first.file).parent.mkdir(parents=True, exist_ok=True)

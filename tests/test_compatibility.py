@@ -133,6 +133,12 @@ def test_cartpole(simtwo_scenes: Path) -> None:
 def test_every_scene_builds_a_world(simtwo_scenes: Path, name: str) -> None:
     scene = scenes.load(simtwo_scenes / name)
     with scenes.World(scene, width=64, height=48) as world:
+        assert len(world.static_bodies()) + sum(len(r.solids) for r in scene.robots) > 1
+        for i, robot in enumerate(scene.robots):
+            bodies = world.robot_bodies(i)
+            assert bool(bodies) == bool(robot.solids), robot.name
+            for solid in robot.solids:  # every solid is a part of one of its robot's bodies
+                assert world.solid_link(i, solid.name)[0] in bodies, (robot.name, solid.name)
         if scene.camera is not None:
             image = world.render()
             assert image.shape == (48, 64, 3) and image.dtype.name == "uint8"

@@ -402,7 +402,9 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
     np.testing.assert_allclose(loaded.predict_batch([image])[0], rep.test_pred[0], atol=2e-3)
 
 
-def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path) -> None:
+def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path, monkeypatch) -> None:
+    import estimator.perturb
+    import estimator.train as training
     from estimator.features import CACHE_DIR
 
     def entries() -> dict[str, dict]:
@@ -417,10 +419,28 @@ def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path) -> None:
     assert all(m["complete"] and m["count"] == len(result.files) for m in new.values())
     a, b = (np.load(tiny / CACHE_DIR / f"{copies[c]}.npy") for c in (0, 1))
     assert not np.array_equal(a, b)  # two different copies
+
     # The clean features are the entry a run without --augment uses; training again reads
-    # the copies back instead of computing them.
-    train(tiny, config, progress=False, log=lambda _: None)
+    # the copies back instead of computing them, and trains on each image and its copies.
+    def no_augment(*args, **kwargs):
+        raise AssertionError("a cached copy was perturbed again")
+
+    monkeypatch.setattr(estimator.perturb, "augment", no_augment)
+    trained_on = []
+    real_fit = training.fit
+
+    def fit(heads, targets, feats, poses, train_idx, *args, **kwargs):
+        trained_on.append((len(feats), np.asarray(train_idx)))
+        return real_fit(heads, targets, feats, poses, train_idx, *args, **kwargs)
+
+    monkeypatch.setattr(training, "fit", fit)
+    again = train(tiny, config, progress=False, log=lambda _: None)
     assert entries().keys() == {**before, **new}.keys()
+    [(rows, idx)] = trained_on
+    n = len(again.files)
+    assert rows == 3 * n
+    tr = again.repetitions[0].train
+    assert np.array_equal(np.sort(idx), np.sort(np.concatenate([tr, tr + n, tr + 2 * n])))
 
 
 def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ import pytest
 from helpers import BAD_TEXTURES, write
 
 import scenes
+from scenes import xmlfiles
 from scenes.transforms import rot_x, rot_z, rotation
 
 BOX_ROBOT = """<?xml version="1.0" ?>
@@ -311,12 +311,15 @@ BILLION_LAUGHS = """<?xml version="1.0"?>
 """
 
 
-def test_billion_laughs_is_refused_quickly(tmp_path: Path) -> None:
+def test_billion_laughs_is_refused_before_parsing(tmp_path: Path, monkeypatch) -> None:
     write(tmp_path, scene__xml=BILLION_LAUGHS)
-    start = time.perf_counter()
+
+    def parse(*args, **kwargs):
+        raise AssertionError("the document reached the XML parser")
+
+    monkeypatch.setattr(xmlfiles.etree, "fromstring", parse)  # nothing gets expanded
     with pytest.raises(scenes.SceneError, match=r"scene\.xml:2: DTDs are not allowed"):
         scenes.load(tmp_path)
-    assert time.perf_counter() - start < 5  # no expansion happened
 
 
 def test_external_entities_are_refused(tmp_path: Path) -> None:

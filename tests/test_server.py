@@ -301,20 +301,16 @@ def test_fuzzed_datagrams_never_stop_the_server(server: ServerProcess, pose, est
     _same_estimate((reply.x, reply.y, reply.theta), expected)
 
 
-def test_a_flood_is_answered_newest_first_with_bounded_latency_and_memory(
-    server: ServerProcess, pose
-) -> None:
+def test_a_flood_is_answered_with_bounded_backlog_and_memory(server: ServerProcess, pose) -> None:
     request = Client.udp_request
-    results: list[tuple[float, protocol.Reply]] = []
+    results: list[protocol.Reply] = []
     lock = threading.Lock()
 
     def client(k: int) -> None:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
-        sent: dict[int, float] = {}
         with sock:
             for i in range(150):  # far more than the estimator answers in that time
-                sent[i] = time.monotonic()
                 sock.sendto(request(i, pose), server.udp)
                 time.sleep(0.002)
             sock.settimeout(1.0)
@@ -322,7 +318,7 @@ def test_a_flood_is_answered_newest_first_with_bounded_latency_and_memory(
                 while True:
                     reply = protocol.decode_udp_reply(sock.recvfrom(65536)[0])
                     with lock:
-                        results.append((time.monotonic() - sent[reply.seq], reply))
+                        results.append(reply)
             except TimeoutError:
                 pass
 
@@ -342,15 +338,14 @@ def test_a_flood_is_answered_newest_first_with_bounded_latency_and_memory(
         t.join()
     grown_mb = (server.rss_kb() - before) / 1024
     deaf.close()
-    print(f"flood: {len(results)} replies, {sum(r.ok for _, r in results)} answered, "
+    print(f"flood: {len(results)} replies, {sum(r.ok for r in results)} answered, "
           f"{grown_mb:.1f} MB more memory")  # fmt: skip
-    answered = [(lat, r) for lat, r in results if r.ok]
-    rejected = [r for _, r in results if not r.ok]
+    answered = [r for r in results if r.ok]
+    rejected = [r for r in results if not r.ok]
     assert answered and rejected
     assert all(r.error.startswith(("busy", "stale")) for r in rejected), rejected[:3]
-    # Each answered request waited at most --max-wait-ms in the queue: with first-come
-    # first-served, 2900 requests at tens of ms each would wait a minute.
-    assert max(lat for lat, _ in answered) < 5.0
+    # The backlog stays bounded: newer requests push the oldest out, each told so.
+    assert any(r.error.endswith("newer requests came first") for r in rejected), rejected[:3]
     assert len(results) > 0.9 * 6 * 150  # the others: replies lost to full client buffers
     assert grown_mb < 100
     assert server.proc.poll() is None
@@ -358,18 +353,21 @@ def test_a_flood_is_answered_newest_first_with_bounded_latency_and_memory(
 
 def test_replies_to_another_port_and_a_clean_shutdown(model_dir: Path, tmp_path: Path) -> None:
     for sig in (signal.SIGTERM, signal.SIGINT):
-        inbox = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # where replies should land
-        inbox.bind(("127.0.0.1", 0))
-        inbox.settimeout(20)
-        proc = start_server(["--model", str(model_dir), "--udp", "127.0.0.1:0", "--reply-port",
-                             str(inbox.getsockname()[1])], tmp_path / f"{sig}.txt")  # fmt: skip
-        assert proc.lines[-2].startswith("listening: udp 127.0.0.1:")
-        with inbox, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
-            sender.bind(("127.0.0.1", 0))
-            sender.sendto(Client.udp_request(3, (0.0, 0.0, 0.0)), proc.udp)
-            reply = protocol.decode_udp_reply(inbox.recvfrom(65536)[0])
+        # inbox: where replies should land
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as inbox:
+            inbox.bind(("127.0.0.1", 0))
+            inbox.settimeout(20)
+            proc = start_server(["--model", str(model_dir), "--udp", "127.0.0.1:0", "--reply-port",
+                                 str(inbox.getsockname()[1])], tmp_path / f"{sig}.txt")  # fmt: skip
+            try:
+                assert proc.lines[-2].startswith("listening: udp 127.0.0.1:")
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+                    sender.bind(("127.0.0.1", 0))
+                    sender.sendto(Client.udp_request(3, (0.0, 0.0, 0.0)), proc.udp)
+                    reply = protocol.decode_udp_reply(inbox.recvfrom(65536)[0])
+            finally:
+                status, log = proc.stop(sig)
         assert reply.ok and reply.seq == 3
-        status, log = proc.stop(sig)
         assert status == 0, log
         assert "Traceback" not in log
         assert "stopped: 1 answered" in log

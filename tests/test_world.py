@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -24,11 +25,20 @@ def test_rotations_match_pybullets_euler_convention() -> None:
 
 
 def test_missing_textures_still_render(tmp_path) -> None:
-    write(tmp_path, scene__xml="<scene><obstacles file='o.xml'/></scene>", o__xml=BAD_TEXTURES)
-    (tmp_path / "broken.png").write_bytes(b"\x89PNG not really")
-    with scenes.World(scenes.load(tmp_path), width=32, height=24) as world:
-        image = world.render_from(scenes.Pose3D(position=(0.0, 0.0, 1.0)))
-    assert image.shape == (24, 32, 3)
+    plain = re.sub(r"<texture[^>]*/>", "", BAD_TEXTURES)
+    down = scenes.Pose3D(position=(0.0, 0.0, 1.0), quaternion=(0.0, 0.7071068, 0.0, 0.7071068))
+    images = []
+    for k, obstacles in enumerate((BAD_TEXTURES, plain, "<obstacles/>")):
+        folder = tmp_path / str(k)
+        folder.mkdir()
+        write(folder, scene__xml="<scene><obstacles file='o.xml'/></scene>", o__xml=obstacles)
+        (folder / "broken.png").write_bytes(b"\x89PNG not really")
+        with scenes.World(scenes.load(folder), width=32, height=24) as world:
+            images.append(world.render_from(down))  # pitched down onto the two cuboids
+    textured, untextured, empty = images
+    assert textured.shape == (24, 32, 3)
+    # Drawn in their plain colour, as if they had no texture at all.
+    assert np.array_equal(textured, untextured) and not np.array_equal(textured, empty)
 
 
 def test_zero_size_shapes_are_left_out(tmp_path) -> None:
