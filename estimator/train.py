@@ -92,8 +92,8 @@ class TrainConfig:
             raise ValueError(f"split {self.split}: expected three positive fractions summing to 1")
         if self.augment < 0:
             raise ValueError(f"augment {self.augment}: expected 0 or more copies")
-        if not self.weight_decay >= 0:
-            raise ValueError(f"weight_decay {self.weight_decay}: expected 0 or more")
+        if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
+            raise ValueError(f"weight_decay {self.weight_decay}: expected a finite 0 or more")
         if self.tail_blocks and not self.joint:
             raise ValueError("fine-tuning trains one shared tail: it needs a joint head")
 
@@ -190,7 +190,8 @@ def weights_path(config: TrainConfig) -> Path:
 
 
 # What a warm start takes from its model: the configuration fields that fix the architecture.
-# tail_blocks may grow: the blocks added in front of the model's tail start from ImageNet.
+# tail_blocks may grow: the blocks added in front of the model's tail start from ImageNet;
+# the head's dropout may change (no weights).
 ARCHITECTURE = ("backbone", "weights", "input_size", "head", "targets", "joint", "tail_blocks")
 
 
@@ -217,7 +218,10 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
     given = {k: v for k, v in overrides.items() if v is not None}
     for k in ARCHITECTURE:
         deeper = k == "tail_blocks" and given.get(k, 0) > base.tail_blocks
-        if k in given and given[k] != getattr(base, k) and not deeper:
+        mine = given.get(k)
+        if k == "head" and mine is not None:  # dropout has no weights: it may change
+            mine = replace(mine, dropout=base.head.dropout)
+        if k in given and mine != getattr(base, k) and not deeper:
             raise ValueError(f"{k} {given[k]!r} differs from the {getattr(base, k)!r} of "
                              f"{model_dir}, which --init starts from")  # fmt: skip
     return replace(base, **given, init=str(model_dir))

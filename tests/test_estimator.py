@@ -33,6 +33,7 @@ from estimator.results import save_training
 from estimator.train import (
     TrainConfig,
     _loss,
+    init_config,
     optimizer,
     predict_features,
     resolve_config,
@@ -215,8 +216,9 @@ def test_weight_decay_shrinks_the_weight_matrices_only() -> None:
     for p, p0 in zip((bias, scale, shift), start[1:], strict=True):
         assert torch.equal(p, p0)
     assert type(optimizer(params, TrainConfig())) is torch.optim.Adam
-    with pytest.raises(ValueError, match="weight_decay -1"):
-        TrainConfig(weight_decay=-1)
+    for bad in (-1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match=f"weight_decay {bad}: expected a finite"):
+            TrainConfig(weight_decay=bad)
 
 
 def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
@@ -475,10 +477,20 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
 
 
 def test_a_warm_start_may_change_its_regularisation(
-    tiny: Path, model_dir: Path, tmp_path, capsys
+    tiny: Path, model_dir: Path, tmp_path, capsys, monkeypatch
 ) -> None:
+    import estimator.train as training
+
     base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
             "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
+    decays = []
+    real_optimizer = training.optimizer
+
+    def optimizer(params, config):
+        decays.append(config.weight_decay)
+        return real_optimizer(params, config)
+
+    monkeypatch.setattr(training, "optimizer", optimizer)
     losses = {}
     for p, decay in ((0.0, 0.0), (0.5, 1e-3)):
         out = tmp_path / f"p{p}"
@@ -492,9 +504,12 @@ def test_a_warm_start_may_change_its_regularisation(
         dropouts = [m for m in load_model(out).model.heads.modules()
                     if isinstance(m, torch.nn.Dropout)]  # fmt: skip
         assert dropouts and all(m.p == p for m in dropouts)
+    assert decays == [0.0, 1e-3]  # what trained them
     # The same weights, barely moved (nor decayed, at this rate): only dropping half the
     # head's inputs raises the loss.
     assert losses[0.5] > 1.5 * losses[0.0]
+    head = init_config(model_dir).head
+    assert init_config(model_dir, head=replace(head, dropout=0.3)).head.dropout == 0.3
     capsys.readouterr()
     assert main([*base, "--dropout", "1", "--out", str(tmp_path / "bad")]) == 2
     assert "dropout 1.0: expected a probability in [0, 1)" in capsys.readouterr().err

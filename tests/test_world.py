@@ -26,7 +26,8 @@ def test_rotations_match_pybullets_euler_convention() -> None:
 
 def test_missing_textures_still_render(tmp_path) -> None:
     plain = re.sub(r"<texture[^>]*/>", "", BAD_TEXTURES)
-    down = scenes.Pose3D(position=(0.0, 0.0, 1.0), quaternion=(0.0, 0.7071068, 0.0, 0.7071068))
+    # Looking straight down (the camera looks along its z) onto both cuboids.
+    down = scenes.Pose3D(position=(1.0, 0.0, 2.0), quaternion=(1.0, 0.0, 0.0, 0.0))
     images = []
     for k, obstacles in enumerate((BAD_TEXTURES, plain, "<obstacles/>")):
         folder = tmp_path / str(k)
@@ -34,7 +35,7 @@ def test_missing_textures_still_render(tmp_path) -> None:
         write(folder, scene__xml="<scene><obstacles file='o.xml'/></scene>", o__xml=obstacles)
         (folder / "broken.png").write_bytes(b"\x89PNG not really")
         with scenes.World(scenes.load(folder), width=32, height=24) as world:
-            images.append(world.render_from(down))  # pitched down onto the two cuboids
+            images.append(world.render_from(down))
     textured, untextured, empty = images
     assert textured.shape == (24, 32, 3)
     # Drawn in their plain colour, as if they had no texture at all.
