@@ -496,10 +496,10 @@ def test_a_warm_start_may_change_its_regularisation(
         out = tmp_path / f"p{p}"
         args = ["--dropout", str(p), "--weight-decay", str(decay), "--out", str(out)]
         assert main([*base, *args]) == 0
-        training = json.loads((out / "model.json").read_text())["training"]
-        config = training["config"]
+        recorded = json.loads((out / "model.json").read_text())["training"]
+        config = recorded["config"]
         assert (config["head"]["dropout"], config["weight_decay"]) == (p, decay)
-        [fit] = training["repetitions"][0]["models"]
+        [fit] = recorded["repetitions"][0]["models"]
         losses[p] = fit["history"][0]["loss"]
         dropouts = [m for m in load_model(out).model.heads.modules()
                     if isinstance(m, torch.nn.Dropout)]  # fmt: skip
