@@ -45,6 +45,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     render.add_argument("--attitude", choices=("rest", "placed"), default="rest",
                         help="the robot as it rests on the floor, as SimTwo's running physics "
                         "holds it (default), or as its scene file places it")  # fmt: skip
+    render.add_argument(
+        "--supersample",
+        type=int,
+        default=1,
+        metavar="K",
+        help="K×K samples per pixel, averaged: anti-aliased edges (default 1)",
+    )
     render.set_defaults(func=_render)
 
 
@@ -240,6 +247,7 @@ def _render(args: argparse.Namespace) -> int:
         renderer=args.renderer,
         shadows=args.shadows,
         attitude=args.attitude,
+        supersample=args.supersample,
     ) as world:
         image = world.render(pose)
     args.out.parent.mkdir(parents=True, exist_ok=True)

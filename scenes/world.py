@@ -71,7 +71,9 @@ class World:
 
     Use as a context manager, or call `close()`. Renders are deterministic: the same pose
     gives the same pixels. `attitude` says how `set_robot_pose` holds a robot: "placed" as
-    its scene file places it, "rest" as it rests on the floor (`rest_offset`).
+    its scene file places it, "rest" as it rests on the floor (`rest_offset`). `supersample`
+    k > 1 renders every image at k times its width and height and averages each k × k block:
+    edges come out anti-aliased, as in SimTwo's multisampled viewer, at about k² the cost.
     """
 
     def __init__(
@@ -83,12 +85,16 @@ class World:
         renderer: Renderer = "tiny",
         shadows: bool = False,
         attitude: Attitude = "placed",
+        supersample: int = 1,
     ) -> None:
         if renderer not in ("tiny", "egl"):
             raise ValueError(f"unknown renderer {renderer!r}; choose 'tiny' or 'egl'")
         if attitude not in ATTITUDES:
             raise ValueError(f"unknown attitude {attitude!r}; choose one of {ATTITUDES}")
         self.attitude = attitude
+        if isinstance(supersample, bool) or not isinstance(supersample, int) or supersample < 1:
+            raise ValueError(f"supersample must be a whole number ≥ 1, got {supersample!r}")
+        self.supersample = supersample
         if scene.camera is None:
             log.info("scene %s has no robot camera; render() needs one", scene.folder)
         self.scene = scene
@@ -337,8 +343,26 @@ class World:
         model: CameraModel | None = None,
         window: tuple[int, int, int, int] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """`render_from`, and which PyBullet body each pixel shows (int32, -1 for none)."""
+        """`render_from`, and which PyBullet body each pixel shows (int32, -1 for none; with
+        `supersample`, the body at the sample nearest each pixel's centre)."""
         model = model or self.camera
+        k = self.supersample
+        if k == 1:
+            return self._render_exact(camera, model, window)
+        u0, v0, w, h = window or (0, 0, model.width, model.height)
+        fine = model.resized(model.width * k, model.height * k)
+        rgb, bodies = self._render_exact(camera, fine, (u0 * k, v0 * k, w * k, h * k))
+        # An integer factor makes INTER_AREA the exact mean of each k × k block.
+        rgb = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA)
+        return rgb, np.ascontiguousarray(bodies[k // 2 :: k, k // 2 :: k])
+
+    def _render_exact(
+        self,
+        camera: Pose3D,
+        model: CameraModel,
+        window: tuple[int, int, int, int] | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One sample per pixel of `model`'s frame (or of its `window`)."""
         u0, v0, w, h = window or (0, 0, model.width, model.height)
         options = self.image_options
         if model is not self.camera or window is not None:

@@ -100,3 +100,33 @@ def test_at_rest_the_agv_stands_as_the_physics_settles_it(bundled: scenes.Scene)
 def test_an_unknown_attitude_is_refused(bundled: scenes.Scene) -> None:
     with pytest.raises(ValueError, match="unknown attitude 'level'"):
         scenes.World(bundled, attitude="level")
+
+
+def test_supersampling_averages_a_finer_render(bundled: scenes.Scene) -> None:
+    pose = scenes.Pose2D(0.1, -0.2, 0.7)  # markers and obstacle edges in view
+    with (
+        scenes.World(bundled, width=64, height=48, attitude="rest", supersample=2) as world,
+        scenes.World(bundled, width=128, height=96, attitude="rest") as fine,
+        scenes.World(bundled, width=64, height=48, attitude="rest") as plain,
+    ):
+        for w in (world, fine, plain):  # the robot's own parts are in view
+            w.set_robot_pose(w.camera_robot, pose)
+        camera = world.camera_pose()
+        image, bodies = world.render_with_bodies(camera)
+        detail, detail_bodies = fine.render_with_bodies(camera)
+        one_sample = plain.render_from(camera)
+        window = world.render_from(camera, window=(10, 6, 20, 16))
+    assert image.shape == (48, 64, 3) and image.dtype == np.uint8
+    mean = detail.reshape(48, 2, 64, 2, 3).astype(float).mean(axis=(1, 3))
+    assert np.abs(image - mean).max() <= 0.5  # each pixel: its 2 × 2 samples' mean, rounded
+    assert np.array_equal(bodies, detail_bodies[1::2, 1::2])
+    assert np.array_equal(window, image[6:22, 10:30])  # a part is the whole frame's pixels
+    # Edges blend: pixels the single-sample render gives one side's colour come out between.
+    changed = np.any(image != one_sample, axis=2)
+    assert 0.01 < changed.mean() < 0.5
+
+
+@pytest.mark.parametrize("k", [0, -2, 1.5, True])
+def test_a_bad_supersample_is_refused(bundled: scenes.Scene, k) -> None:
+    with pytest.raises(ValueError, match="supersample must be a whole number"):
+        scenes.World(bundled, supersample=k)
