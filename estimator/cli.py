@@ -56,6 +56,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--attitude", choices=("rest", "placed"), default="rest",
                    help="the robot as it rests on the floor, as SimTwo's running physics "
                    "holds it (default), or as its scene file places it")  # fmt: skip
+    c.add_argument("--supersample", type=int, default=1, metavar="K",
+                   help="render each image at K times its width and height and average "
+                   "K×K samples per pixel: anti-aliased edges, as SimTwo's multisampled "
+                   "viewer draws them, at about K² the render time (default 1)")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=_collect)
 
@@ -335,6 +339,8 @@ def _collect(args: argparse.Namespace) -> int:
         raise ValueError(f"--width {args.width} --height {args.height}: expected sizes > 0")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers}: expected at least 1")
+    if args.supersample < 1:
+        raise ValueError(f"--supersample {args.supersample}: expected at least 1")
     if args.preset is None and args.random is None and args.grid is None:
         raise ValueError("say what to collect: --preset, --grid (with --region) or --random")
     if args.random is not None and args.random < 1:
@@ -369,6 +375,7 @@ def _collect(args: argparse.Namespace) -> int:
             keep_ambiguous=args.keep_ambiguous,
             renderer=args.renderer,
             attitude=args.attitude,
+            supersample=args.supersample,
             progress=not args.quiet,
         )
     )

@@ -55,7 +55,7 @@ from scenes.markers import decoded_ids
 _CHUNK = 16
 _LOCK = ".lock"
 # Fields of dataset.json that must match for a rerun to resume the same collection.
-_IDENTITY = ("scene", "sampling", "image", "renderer", "attitude")
+_IDENTITY = ("scene", "sampling", "image", "renderer", "attitude", "supersample")
 
 
 @dataclass(frozen=True)
@@ -81,15 +81,19 @@ def collect(
     keep_ambiguous: bool = False,
     renderer: str = "tiny",
     attitude: str = "rest",
+    supersample: int = 1,
     progress: bool = True,
 ) -> CollectResult:
     """Collect (or resume collecting) the dataset of `spec` into `out`.
 
     size: stored image (width, height) in pixels; workers: processes (default: the CPUs
     this process may use); attitude: the robot as it rests on the floor ("rest", what
-    SimTwo's running physics shows) or as its file places it ("placed"; `scenes.World`).
+    SimTwo's running physics shows) or as its file places it ("placed"; `scenes.World`);
+    supersample: samples per pixel along each axis, k > 1 anti-aliases (`scenes.World`).
     Raises DatasetError when `out` holds another collection or cannot be written.
     """
+    if isinstance(supersample, bool) or not isinstance(supersample, int) or supersample < 1:
+        raise ValueError(f"supersample must be a whole number ≥ 1, got {supersample!r}")
     start = time.perf_counter()
     scene = scenes.load(scene_path, markers=False)  # the workers find the markers
     if scene.camera is None:
@@ -103,9 +107,10 @@ def collect(
     folder = _prepare(Path(out))
     info = _info(scene, spec, size, renderer, space.radius, keep_ambiguous, len(jobs))
     info["attitude"] = attitude
+    info["supersample"] = supersample
     with _locked(folder):
-        return _collect(folder, info, jobs, spec, size, (renderer, attitude), workers,
-                        progress, start)  # fmt: skip
+        return _collect(folder, info, jobs, spec, size, (renderer, attitude, supersample),
+                        workers, progress, start)  # fmt: skip
 
 
 def _collect(
@@ -114,7 +119,7 @@ def _collect(
     jobs: list[PoseJob],
     spec: SamplingSpec,
     size: tuple[int, int],
-    look: tuple[str, str],
+    look: tuple[str, str, int],
     workers: int | None,
     progress: bool,
     start: float,
@@ -223,6 +228,8 @@ def _identity(info: dict[str, Any], key: str) -> Any:
     value = info.get(key)
     if key == "attitude" and value is None:
         return "placed"  # datasets from before the attitude was recorded
+    if key == "supersample" and value is None:
+        return 1  # datasets from before supersampling
     return value.get("content_hash") if key == "scene" and isinstance(value, dict) else value
 
 
@@ -298,14 +305,14 @@ _STATE: dict[str, Any] = {}
 
 
 def _worker_init(scene_path: str, folder: str, size: tuple[int, int],
-                 look: tuple[str, str]) -> None:  # fmt: skip
+                 look: tuple[str, str, int]) -> None:  # fmt: skip
     if multiprocessing.parent_process() is not None:
         # One process per core already: OpenCV's own threads would only contend.
         cv2.setNumThreads(1)
     scene = scenes.load(scene_path)
-    renderer, attitude = look
+    renderer, attitude, supersample = look
     world = scenes.World(scene, width=size[0], height=size[1], renderer=renderer,
-                         attitude=attitude)  # fmt: skip
+                         attitude=attitude, supersample=supersample)  # fmt: skip
     _STATE.update(
         world=world,
         judge=AmbiguityJudge(world, scene),
@@ -338,7 +345,7 @@ def _run(
     scene_path: str,
     folder: Path,
     size: tuple[int, int],
-    look: tuple[str, str],
+    look: tuple[str, str, int],
     workers: int | None,
 ) -> Iterable[tuple[Row, str]]:
     if not jobs:

@@ -24,7 +24,7 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
     ks = []
     for part in parts:
         shard = part.info["sampling"].get("shard")
-        for key in ("image", "renderer", "attitude", "keep_ambiguous"):
+        for key in ("image", "renderer", "attitude", "supersample", "keep_ambiguous"):
             if part.info.get(key) != first.get(key):
                 raise DatasetError(f"{part.folder}: {key} differs from {parts[0].folder}'s")
         if part.info["scene"]["content_hash"] != first["scene"]["content_hash"]:

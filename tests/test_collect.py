@@ -276,6 +276,35 @@ def test_dataset_made_by_another_scene_is_refused(tmp_path: Path, small: Path, c
     assert "attitude differs" in capsys.readouterr().err
 
 
+def test_supersampled_collection_is_recorded_and_resumes_only_as_such(
+    tmp_path: Path, bundled: scenes.Scene, capsys
+) -> None:
+    out = tmp_path / "ss"
+    args = ["collect", "--region", "0", "0", "0.01", "0.01", "--grid", "0.01", "--rotations", "3",
+            "--width", "80", "--height", "60", "--quiet", "--workers", "1",
+            "--out", str(out)]  # fmt: skip
+    assert main([*args, "--supersample", "2"]) == 0
+    ds = open_dataset(out)
+    assert ds.info["supersample"] == 2 and len(ds.rows) == 12
+    with scenes.World(bundled, width=80, height=60, attitude="rest", supersample=2) as world:
+        for row in ds.rows[::4]:
+            again = world.render(scenes.Pose2D(row.x, row.y, row.theta))
+            assert np.array_equal(again, _image(out, row.file)), row.file
+    # Resuming with one sample per pixel would mix two kinds of image: refused.
+    assert main(args) == 2
+    assert "supersample differs" in capsys.readouterr().err
+    assert main([*args, "--supersample", "0"]) == 2
+    assert "--supersample 0: expected at least 1" in capsys.readouterr().err
+    # A dataset from before supersampling was recorded holds one sample per pixel.
+    old = tmp_path / "old"
+    assert main(_cli(old, "--workers", "1")) == 0
+    info = json.loads((old / "dataset.json").read_text())
+    assert info.pop("supersample") == 1
+    (old / "dataset.json").write_text(json.dumps(info))
+    assert main(_cli(old, "--workers", "1")) == 0
+    assert main(_cli(old, "--workers", "1", "--supersample", "3")) == 2
+
+
 def test_folder_that_is_not_a_dataset_is_left_alone(tmp_path: Path, capsys) -> None:
     folder = tmp_path / "mine"
     folder.mkdir()
