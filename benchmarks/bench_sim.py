@@ -208,7 +208,7 @@ def main() -> None:
 def _drive(scene, size, route, estimator, noise, start: int, slip: float = 0.0):
     """One run of `route`; `start` > 0 moves the robot's start first, by a draw seeded with it;
     `slip` > 0: the encoders slip, seeded with `start` too."""
-    with Sim(scene, image_size=size) as sim:
+    with Sim(scene, image_size=size, supersample=estimator.supersample) as sim:
         encoders = SlippingEncoders(sim.odometry(), slip, seed=start) if slip else None
         if start:
             rng = np.random.default_rng(start)

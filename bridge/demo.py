@@ -59,11 +59,13 @@ def _demo(args: argparse.Namespace) -> int:
           f"{trained.get('images_used', '?')} images of the whole field)\n")  # fmt: skip
 
     # kept: a second run reuses the images
-    heldout = out / f"offgrid-{args.poses}-{estimator.attitude}"
+    ss = f"-ss{estimator.supersample}" if estimator.supersample > 1 else ""
+    heldout = out / f"offgrid-{args.poses}-{estimator.attitude}{ss}"
     space = free_space(scene, scene.camera.robot)
     spec = make_spec(space, random=args.poses, seed=1)
     collect(scenes.BUNDLED_SCENE, heldout, spec, size=estimator.input_size,
-            attitude=estimator.attitude, progress=not args.quiet)  # fmt: skip
+            attitude=estimator.attitude, supersample=estimator.supersample,
+            progress=not args.quiet)  # fmt: skip
     evals, _ = evaluate(BUNDLED_MODEL, [heldout], out / "eval", progress=not args.quiet)
     print(f"2. the paper's metrics on {len(evals[0].files)} off-grid poses rendered now "
           f"(report: {out / 'eval' / 'report.md'})")  # fmt: skip
@@ -71,7 +73,7 @@ def _demo(args: argparse.Namespace) -> int:
 
     route = load_route(scene.folder / ROUTES / "tour.toml")
     noise = noise_for_model(estimator.info.get("metrics", {}))
-    with Sim(scene, image_size=estimator.input_size) as sim:
+    with Sim(scene, image_size=estimator.input_size, supersample=estimator.supersample) as sim:
         run = drive_route(sim, route, local_source(estimator), seconds=args.seconds,
                           noise=noise)  # fmt: skip
     summary = write_outputs(run, scene, out / "sim")

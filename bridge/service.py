@@ -47,7 +47,12 @@ class PoseService:
         self.camera = camera
         width, height = estimator.input_size
         self.world = scenes.World(
-            scene, width=width, height=height, renderer=renderer, attitude=estimator.attitude
+            scene,
+            width=width,
+            height=height,
+            renderer=renderer,
+            attitude=estimator.attitude,
+            supersample=estimator.supersample,
         )  # as in the training renders
         # One pose filter per client that sends odometry; the oldest is dropped past the cap.
         self._filters: OrderedDict[Hashable, PoseFilter] = OrderedDict()

@@ -26,7 +26,8 @@ Controller = Callable[[SimTwoAPI], None]
 
 class Sim:
     """One scene under physics. `period` defaults to the scene's script period (s);
-    `image_size` (W, H) is the camera's render size."""
+    `image_size` (W, H) is the camera's render size, `supersample` its samples per pixel
+    along each axis (`scenes.World`)."""
 
     def __init__(
         self,
@@ -35,11 +36,12 @@ class Sim:
         period: float | None = None,
         image_size: tuple[int, int] = SIMTWO_FRAME,
         renderer: str = "tiny",
+        supersample: int = 1,
     ) -> None:
         self.scene = scene
         self.period = period or scene.environment.script_period
         self.world = scenes.World(scene, width=image_size[0], height=image_size[1],
-                                  renderer=renderer)  # fmt: skip
+                                  renderer=renderer, supersample=supersample)  # fmt: skip
         try:
             self.physics = Physics(self.world)
         except Exception:

@@ -86,9 +86,10 @@ def _sim(args: argparse.Namespace) -> int:
         else:
             info = read_info(args.model)  # no need to load a network the bridge runs
         noise = noise_for_model(info.get("metrics", {}))
+    supersample = 1
     if estimator is not None:
         source = local_source(estimator)
-        size = estimator.input_size
+        size, supersample = estimator.input_size, estimator.supersample
     elif args.estimator.startswith(("udp://", "tcp://")):
         from bridge.client import Client
 
@@ -104,7 +105,7 @@ def _sim(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=round(args.seconds, 1), unit="sim s", disable=args.quiet, file=sys.stderr)
     try:
-        with Sim(scene, image_size=size) as sim:
+        with Sim(scene, image_size=size, supersample=supersample) as sim:
 
             def progress(sample) -> None:
                 bar.update(round(sample.t, 1) - bar.n)  # tqdm throttles the redraws

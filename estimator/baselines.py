@@ -49,6 +49,8 @@ class MarkerBaseline:
     """A marker-based pose estimator; images are RGB uint8 (H, W, 3) of any size with the
     camera's field of view (the camera matrix follows the size)."""
 
+    supersample = 1  # renders for it (`scenes.World`): markers decode from plain ones as well
+
     def __init__(
         self,
         method: str,

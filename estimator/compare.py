@@ -424,7 +424,7 @@ def _route_rows(scene, route, cnns, analytic_methods, progress, log) -> list[Row
     plan = load_route(route)
     for name, est, _ in [*cnns, *((m.name, m.baseline, None) for m in analytic_methods)]:
         log(f"driving {Path(route).name} with {name} and the filter")
-        with Sim(scene, image_size=est.input_size) as sim:
+        with Sim(scene, image_size=est.input_size, supersample=est.supersample) as sim:
             noise = noise_for_model(est.info.get("metrics", {}))
             run = drive_route(sim, plan, local_source(est), noise=noise)
         true = np.array([(s.true.x, s.true.y, s.true.theta) for s in run.samples])

@@ -41,6 +41,8 @@ class PoseEstimator:
         # How the robot stood in the training renders ("rest" or "placed", `scenes.World`):
         # renders made for this model must match.
         self.attitude = loaded.info.get("dataset", {}).get("attitude", "placed")
+        # Samples per pixel along each axis of those renders (`scenes.World`): likewise.
+        self.supersample = int(loaded.info.get("dataset", {}).get("supersample", 1))
         self.runtime = runtime
         self._detector = aruco_detector()
         self._session = None

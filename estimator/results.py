@@ -110,6 +110,7 @@ def _dataset_info(result: TrainResult) -> dict:
         "image": ds.info.get("image"),
         "camera": ds.info.get("camera"),
         "attitude": ds.info.get("attitude", "placed"),  # how the robot stood in the renders
+        "supersample": ds.info.get("supersample", 1),  # samples per pixel along each axis
         "sampling": ds.info.get("sampling"),  # what its file names stand for (see _held_out)
         "images_used": len(result.files),
         "keep_ambiguous": result.config.keep_ambiguous,

@@ -665,8 +665,31 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
             (old / f.name).write_bytes(f.read_bytes())
     info = json.loads((old / "model.json").read_text())
     del info["dataset"]["attitude"]
+    del info["dataset"]["supersample"]
     (old / "model.json").write_text(json.dumps(info))
     assert PoseEstimator.load(old).attitude == "placed"
+    assert PoseEstimator.load(old).supersample == 1
+
+
+def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tmp_path, bundled):
+    from bridge.service import PoseService
+
+    assert PoseEstimator.load(model_dir).supersample == 1  # `collect`'s default, recorded
+    ss = tmp_path / "ss"
+    ss.mkdir()
+    for f in model_dir.iterdir():
+        if f.is_file():
+            (ss / f.name).write_bytes(f.read_bytes())
+    info = json.loads((ss / "model.json").read_text())
+    info["dataset"]["supersample"] = 2
+    (ss / "model.json").write_text(json.dumps(info))
+    estimator = PoseEstimator.load(ss)
+    assert estimator.supersample == 2
+    service = PoseService(estimator, bundled)
+    try:
+        assert service.world.supersample == 2
+    finally:
+        service.close()
 
 
 def _in_epoch(monkeypatch, n: int, action) -> None:
