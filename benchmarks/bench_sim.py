@@ -52,8 +52,8 @@ START_TURN_RAD = math.radians(3.0)
 LAGS = (1, 5, 25)  # control periods between the estimates whose errors are correlated
 
 
-def _rtf(scene, size, seconds: float, per_period=None) -> float:
-    with Sim(scene, image_size=size) as sim:
+def _rtf(scene, size, seconds: float, per_period=None, supersample: int = 1) -> float:
+    with Sim(scene, image_size=size, supersample=supersample) as sim:
 
         def control(api) -> None:
             api.SetAxisVoltageRef(sim.robot, 0, 2.0)
@@ -158,7 +158,8 @@ def main() -> None:
         ("+ camera 640×480 every period", _rtf(scene, (640, 480), args.seconds,
                                               lambda s: s.camera())),
         (f"+ camera {size[0]}×{size[1]} and the estimate every period",
-         _rtf(scene, size, args.seconds, lambda s: estimator.predict(s.camera()))),
+         _rtf(scene, size, args.seconds, lambda s: estimator.predict(s.camera()),
+              estimator.supersample)),
     ]  # fmt: skip
     for name, rtf in rows:
         print(f"| {name} | {rtf:.2f} |")

@@ -47,7 +47,7 @@ from estimator.dataset import (
 )
 from estimator.freespace import FREE_SPACE_RULE, free_space
 from estimator.sampling import PoseJob, SamplingSpec, poses
-from scenes.camera import SIMTWO_FRAME
+from scenes.camera import SIMTWO_FRAME, check_supersample
 from scenes.markers import decoded_ids
 
 # Poses per task sent to a worker: large enough that the pool's own messaging costs little,
@@ -92,8 +92,7 @@ def collect(
     supersample: samples per pixel along each axis, k > 1 anti-aliases (`scenes.World`).
     Raises DatasetError when `out` holds another collection or cannot be written.
     """
-    if isinstance(supersample, bool) or not isinstance(supersample, int) or supersample < 1:
-        raise ValueError(f"supersample must be a whole number ≥ 1, got {supersample!r}")
+    check_supersample(supersample)  # before any folder is made or worker started
     start = time.perf_counter()
     scene = scenes.load(scene_path, markers=False)  # the workers find the markers
     if scene.camera is None:
@@ -223,7 +222,9 @@ def _info(
     }
 
 
-def _identity(info: dict[str, Any], key: str) -> Any:
+def identity(info: dict[str, Any], key: str) -> Any:
+    """What field `key` of a dataset.json says for telling collections apart (defaults of
+    fields older datasets lack filled in)."""
     # The scene is the same scene wherever its folder is: compare its content only.
     value = info.get(key)
     if key == "attitude" and value is None:
@@ -238,7 +239,7 @@ def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[in
     old = read_info(folder)
     if old is not None:
         for key in _IDENTITY:
-            if _identity(old, key) != _identity(info, key):
+            if identity(old, key) != identity(info, key):
                 raise DatasetError(
                     f"{folder}: holds another collection ({key} differs: {old.get(key)} "
                     f"there, {info[key]} asked); choose another --out or remove it"

@@ -6,6 +6,7 @@ import os
 import shutil
 from pathlib import Path
 
+from estimator.collect import identity
 from estimator.dataset import DatasetError, open_dataset, write_info, write_manifest
 
 
@@ -25,7 +26,7 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
     for part in parts:
         shard = part.info["sampling"].get("shard")
         for key in ("image", "renderer", "attitude", "supersample", "keep_ambiguous"):
-            if part.info.get(key) != first.get(key):
+            if identity(part.info, key) != identity(first, key):  # absent: the old default
                 raise DatasetError(f"{part.folder}: {key} differs from {parts[0].folder}'s")
         if part.info["scene"]["content_hash"] != first["scene"]["content_hash"]:
             raise DatasetError(f"{part.folder}: scene differs from {parts[0].folder}'s")

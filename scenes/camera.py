@@ -120,6 +120,14 @@ class CameraModel:
         return np.stack([u, v], axis=1), depth > 0
 
 
+def check_supersample(k: object) -> int:
+    """`k` as render samples per pixel along each axis (`scenes.World`); ValueError unless
+    a whole number ≥ 1."""
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"supersample must be a whole number ≥ 1, got {k!r}")
+    return k
+
+
 def view_matrix(camera: Pose3D) -> list[float]:
     """OpenGL view matrix (column-major) of a camera frame: looks along local +z, up +y."""
     r = rotation(camera)

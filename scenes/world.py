@@ -20,7 +20,7 @@ from scenes._quiet import quiet_stdout
 with quiet_stdout():  # pybullet prints its build time on import, which would spoil --json
     import pybullet as pb
 
-from scenes.camera import CameraModel, view_matrix
+from scenes.camera import CameraModel, check_supersample, view_matrix
 from scenes.model import Joint, Look, Pose2D, Pose3D, Robot, Scene, Shape, Solid, Texture
 from scenes.placement import poses_at, start_pose
 from scenes.textures import read_texture, texture_coords
@@ -32,6 +32,7 @@ Renderer = Literal["tiny", "egl"]
 # How set_robot_pose holds a robot: as its scene file places it, or as it rests on the floor.
 Attitude = Literal["placed", "rest"]
 ATTITUDES = ("placed", "rest")
+_EGL_WINDOW = (2560, 2048)  # PyBullet's EGL plugin draws into this and stretches larger frames
 _SETTLE_S = 1.0  # s of physics for a robot to come to rest (`World.rest_offset`)
 _SKY_RGB = np.array([0.45, 0.6, 0.9]) * 255  # GLEarthSkyDome's sky colour (spec §3.4)
 _AMBIENT = 0.21  # GLScene: global 0.3·0.2 + light 0.753·0.2 on the default material
@@ -92,9 +93,13 @@ class World:
         if attitude not in ATTITUDES:
             raise ValueError(f"unknown attitude {attitude!r}; choose one of {ATTITUDES}")
         self.attitude = attitude
-        if isinstance(supersample, bool) or not isinstance(supersample, int) or supersample < 1:
-            raise ValueError(f"supersample must be a whole number ≥ 1, got {supersample!r}")
-        self.supersample = supersample
+        self.supersample = check_supersample(supersample)
+        # The largest frame rendered: the image, or SimTwo's frame the ambiguity judge draws.
+        largest = (supersample * max(width, 640), supersample * max(height, 480))
+        if renderer == "egl" and (largest[0] > _EGL_WINDOW[0] or largest[1] > _EGL_WINDOW[1]):
+            raise ValueError(f"renderer 'egl' with supersample {supersample}: frames up to "
+                             f"{largest[0]}×{largest[1]} px exceed the EGL plugin's "
+                             f"{_EGL_WINDOW[0]}×{_EGL_WINDOW[1]}")  # fmt: skip
         if scene.camera is None:
             log.info("scene %s has no robot camera; render() needs one", scene.folder)
         self.scene = scene

@@ -202,6 +202,18 @@ def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path, capsys) -> N
     assert main(["collect", "--merge", *map(str, parts[:2]), "--out", str(tmp_path / "m2")]) == 2
     assert "shards do not make the whole: missing [3]" in capsys.readouterr().err
     assert not (tmp_path / "m2").exists()
+    # Shards of other samples per pixel do not merge; one from before the field holds one.
+    info = read_info(parts[2])
+    for value, merges in ((2, False), (None, True)):
+        (parts[2] / "dataset.json").write_text(json.dumps(
+            {k: v for k, v in info.items() if k != "supersample"}
+            | ({} if value is None else {"supersample": value})))  # fmt: skip
+        if merges:
+            assert merge(parts, tmp_path / "old") == read_info(whole)["counts"]["images"]
+        else:
+            with pytest.raises(DatasetError, match="supersample differs"):
+                merge(parts, tmp_path / "ss2")
+    (parts[2] / "dataset.json").write_text(json.dumps(info))
     # So is an image in two shards, instead of one overwriting the other.
     first = read_manifest(parts[0])[0]
     (parts[1] / first.file).parent.mkdir(parents=True, exist_ok=True)

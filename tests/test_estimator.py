@@ -13,6 +13,7 @@ import threading
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -29,7 +30,7 @@ from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
 from estimator.heads import TargetCoding
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
-from estimator.results import save_training
+from estimator.results import _dataset_info, save_training
 from estimator.train import (
     TrainConfig,
     _loss,
@@ -671,7 +672,7 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
     assert PoseEstimator.load(old).supersample == 1
 
 
-def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tmp_path, bundled):
+def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tiny, tmp_path, bundled):
     from bridge.service import PoseService
 
     assert PoseEstimator.load(model_dir).supersample == 1  # `collect`'s default, recorded
@@ -685,6 +686,13 @@ def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tmp_p
     (ss / "model.json").write_text(json.dumps(info))
     estimator = PoseEstimator.load(ss)
     assert estimator.supersample == 2
+    # What model.json records is the training dataset's.
+    data = tmp_path / "data"
+    shutil.copytree(tiny, data, ignore=shutil.ignore_patterns("features"))
+    ds_info = json.loads((tiny / "dataset.json").read_text()) | {"supersample": 3}
+    (data / "dataset.json").write_text(json.dumps(ds_info))
+    result = SimpleNamespace(dataset=open_dataset(data), files=[], config=TrainConfig())
+    assert _dataset_info(result)["supersample"] == 3
     service = PoseService(estimator, bundled)
     try:
         assert service.world.supersample == 2

@@ -130,3 +130,9 @@ def test_supersampling_averages_a_finer_render(bundled: scenes.Scene) -> None:
 def test_a_bad_supersample_is_refused(bundled: scenes.Scene, k) -> None:
     with pytest.raises(ValueError, match="supersample must be a whole number"):
         scenes.World(bundled, supersample=k)
+
+
+def test_egl_refuses_frames_larger_than_its_window(bundled: scenes.Scene) -> None:
+    # The ambiguity judge draws SimTwo's 640×480 frame: ×5 is 3200 px wide.
+    with pytest.raises(ValueError, match="3200×2400 px exceed the EGL plugin's 2560×2048"):
+        scenes.World(bundled, width=224, height=168, renderer="egl", supersample=5)
