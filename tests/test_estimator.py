@@ -659,32 +659,33 @@ def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp
     finally:
         service.close()
     # A model from before the attitude was recorded was trained on robots as placed.
-    old = tmp_path / "old"
-    old.mkdir()
-    for f in model_dir.iterdir():
-        if f.is_file():
-            (old / f.name).write_bytes(f.read_bytes())
-    info = json.loads((old / "model.json").read_text())
-    del info["dataset"]["attitude"]
-    del info["dataset"]["supersample"]
-    (old / "model.json").write_text(json.dumps(info))
+    old = _model_copy(model_dir, tmp_path / "old", attitude=None, supersample=None)
     assert PoseEstimator.load(old).attitude == "placed"
     assert PoseEstimator.load(old).supersample == 1
+
+
+def _model_copy(model_dir: Path, out: Path, **dataset) -> Path:
+    """A copy of a model directory whose model.json `dataset` fields are `dataset`'s
+    (None: left out, as in models from before the field)."""
+    out.mkdir()
+    for f in model_dir.iterdir():
+        if f.is_file():
+            (out / f.name).write_bytes(f.read_bytes())
+    info = json.loads((out / "model.json").read_text())
+    for k, v in dataset.items():
+        if v is None:
+            del info["dataset"][k]
+        else:
+            info["dataset"][k] = v
+    (out / "model.json").write_text(json.dumps(info))
+    return out
 
 
 def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tiny, tmp_path, bundled):
     from bridge.service import PoseService
 
     assert PoseEstimator.load(model_dir).supersample == 1  # `collect`'s default, recorded
-    ss = tmp_path / "ss"
-    ss.mkdir()
-    for f in model_dir.iterdir():
-        if f.is_file():
-            (ss / f.name).write_bytes(f.read_bytes())
-    info = json.loads((ss / "model.json").read_text())
-    info["dataset"]["supersample"] = 2
-    (ss / "model.json").write_text(json.dumps(info))
-    estimator = PoseEstimator.load(ss)
+    estimator = PoseEstimator.load(_model_copy(model_dir, tmp_path / "ss", supersample=2))
     assert estimator.supersample == 2
     # What model.json records is the training dataset's.
     data = tmp_path / "data"
