@@ -339,8 +339,6 @@ def _collect(args: argparse.Namespace) -> int:
         raise ValueError(f"--width {args.width} --height {args.height}: expected sizes > 0")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers {args.workers}: expected at least 1")
-    if args.supersample < 1:
-        raise ValueError(f"--supersample {args.supersample}: expected at least 1")
     if args.preset is None and args.random is None and args.grid is None:
         raise ValueError("say what to collect: --preset, --grid (with --region) or --random")
     if args.random is not None and args.random < 1:

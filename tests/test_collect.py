@@ -306,7 +306,7 @@ def test_supersampled_collection_is_recorded_and_resumes_only_as_such(
     assert main(args) == 2
     assert "supersample differs" in capsys.readouterr().err
     assert main([*args, "--supersample", "0"]) == 2
-    assert "--supersample 0: expected at least 1" in capsys.readouterr().err
+    assert "supersample must be a whole number ≥ 1, got 0" in capsys.readouterr().err
     # A dataset from before supersampling was recorded holds one sample per pixel.
     old = tmp_path / "old"
     assert main(_cli(old, "--workers", "1")) == 0
