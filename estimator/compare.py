@@ -2,10 +2,11 @@
 
 The protocol: the dataset's usable images are split as `train` splits them (80/10/10, seeds
 `seed`, `seed + 1`, …); the first split's test part is the CNN model's own (its split.json)
-when the model was trained on this dataset, so that every measured row of the first split is
-scored on images no method learnt from. The marker map and the forest learn from the other
-90 % of each split (they have no use for a validation part); the analytic baseline learns
-nothing. CNN models cannot be retrained here: they are scored on the first split alone.
+when the model was trained on this dataset or another render of its poses, so that every
+measured row of the first split is scored on images no method learnt from. The marker map
+and the forest learn from the other 90 % of each split (they have no use for a validation
+part); the analytic baseline learns nothing. CNN models cannot be retrained here: they are
+scored on the first split alone.
 
 A marker method answers only for images in which it decodes a marker that gives a plausible
 pose; its metrics are over the images it answers, and the share it answers is a column of its
@@ -36,6 +37,7 @@ from estimator.baselines import (
     train_baseline,
 )
 from estimator.dataset import MANIFEST, Dataset, open_dataset
+from estimator.evaluate import scored_files
 from estimator.export import ONNX_FILE
 from estimator.features import file_sha256, load_image
 from estimator.metrics import (
@@ -165,7 +167,8 @@ def compare(
         b = m.baseline
         b.info["metrics"] = {"mean": _medians(poses[tests[0]], first[m.name])}
         b.info["dataset"] = {"path": str(ds.folder.resolve()),
-                             "manifest_sha256": file_sha256(ds.folder / MANIFEST)}  # fmt: skip
+                             "manifest_sha256": file_sha256(ds.folder / MANIFEST),
+                             "sampling": ds.info.get("sampling")}  # fmt: skip
         folder = save_baseline(out / b.method, b)
         test_files = [files[i] for i in tests[0]]
         (folder / "split.json").write_text(json.dumps({"test": test_files}) + "\n")
@@ -244,12 +247,11 @@ def _is_paper(est) -> bool:
 def _test_parts(ds: Dataset, files: list[str], cnns, repeats: int, seed: int) -> list[np.ndarray]:
     """Test indices per split; the first is the first CNN's own when it learnt this dataset."""
     parts = [split_indices(len(files), SPLIT_FRACTIONS, seed + r)[2] for r in range(repeats)]
-    manifest = file_sha256(ds.folder / MANIFEST)
     for _, est, _ in cnns[:1]:
-        if est.info.get("dataset", {}).get("manifest_sha256") != manifest:
-            continue
-        names = set(json.loads((est.loaded.folder / "split.json").read_text())["test"])
-        parts[0] = np.array([i for i, f in enumerate(files) if f in names])
+        held, is_test = scored_files(est.loaded.folder, est.info, ds, None)
+        if is_test:
+            names = set(held)
+            parts[0] = np.array([i for i, f in enumerate(files) if f in names])
     return parts
 
 

@@ -1,8 +1,9 @@
 """Evaluating a saved model on datasets: the paper's metrics, tables and plots.
 
-On the dataset the model was trained on, only the saved model's held-out test images are
-used; on any other dataset, all its usable images. Features come from the same cache as
-training (keyed by the model's frozen trunk), so evaluating again costs only the heads.
+On the dataset the model was trained on, or another render of its poses, only the saved
+model's held-out test images are used; on any other dataset, all its usable images. Features
+come from the same cache as training (keyed by the model's frozen trunk), so evaluating again
+costs only the heads.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from estimator.features import TrunkKey, file_sha256, trunk_features
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.modeldir import LoadedModel, ModelError, load_model
 from estimator.results import SPLIT
+from estimator.sampling import same_pose_names
 from estimator.train import predict_features
 
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
@@ -58,7 +60,7 @@ def evaluate_dataset(
 ) -> Evaluation:
     """The model's poses on a dataset's images, against their labels."""
     ds = open_dataset(dataset)
-    files, held_out = _files(loaded.folder, loaded.info, ds, keep_ambiguous)
+    files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous)
     if not files:
         raise DatasetError(f"{ds.folder}: no usable images to evaluate on")
     by_file = {r.file: r for r in ds.rows}
@@ -69,23 +71,42 @@ def evaluate_dataset(
     return Evaluation(ds.folder.name, ds, files, held_out, true, pred, pose_metrics(true, pred))
 
 
-def _files(
+def scored_files(
     folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None
 ) -> tuple[list[str], bool]:
-    """The images to evaluate a model (or baseline) directory on, and whether they are its
-    held-out test images: on its training dataset the ones its split.json names, else every
-    usable image. `info`: its description (model.json or baseline.json's ``info``)."""
-    trained = info.get("dataset", {}).get("manifest_sha256")
-    if trained is not None and trained == file_sha256(ds.folder / MANIFEST):
-        path = folder / SPLIT
-        try:
-            test = json.loads(path.read_text())["test"]
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise ModelError(
-                f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
-            ) from e
-        return [str(f) for f in test], True
-    return [r.file for r in ds.training_rows(keep_ambiguous)], False
+    """The images to score a model (or baseline) directory on, and whether they are its
+    held-out test images: on its training dataset the ones its split.json names; on another
+    render of that dataset's poses (another attitude, image size or samples per pixel, or a
+    shard: `same_pose_names`) those of them usable there, as every other image shows a pose
+    it learnt; else every usable image. `info`: its description (model.json or
+    baseline.json's ``info``)."""
+    trained = info.get("dataset", {})
+    usable = [r.file for r in ds.training_rows(keep_ambiguous)]
+    own = trained.get("manifest_sha256") is not None and (
+        trained["manifest_sha256"] == file_sha256(ds.folder / MANIFEST)
+    )
+    try:
+        rerender = not own and same_pose_names(trained.get("sampling"), ds.info.get("sampling"))
+    except (KeyError, TypeError) as e:
+        raise ModelError(f"the sampling specs of {folder} and {ds.folder / 'dataset.json'} "
+                         f"are not readable ({e!r})") from e  # fmt: skip
+    if not (own or rerender):
+        return usable, False
+    path = folder / SPLIT
+    try:
+        test = [str(f) for f in json.loads(path.read_text())["test"]]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ModelError(
+            f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
+        ) from e
+    if own:
+        return test, True
+    names = set(test)
+    kept = [f for f in usable if f in names]
+    if not kept:
+        raise DatasetError(f"{ds.folder}: its images show poses {folder} learnt, and none of "
+                           "its test poses: nothing here is held out to score it on")  # fmt: skip
+    return kept, True
 
 
 def _dataset_analytic(dataset: str | Path):
@@ -107,7 +128,7 @@ def evaluate_baseline(
     learnt from that dataset (`simtwo-bridge compare` writes them), else every usable image.
     Metrics are over the images it gives a pose for; returns them and that share."""
     ds = open_dataset(dataset)
-    files, held_out = _files(Path(folder), b.info, ds, keep_ambiguous)
+    files, held_out = scored_files(Path(folder), b.info, ds, keep_ambiguous)
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))

@@ -72,6 +72,16 @@ class SamplingSpec:
         return all(getattr(self, f) == getattr(other, f) for f in fields)
 
 
+def same_pose_names(a: dict | None, b: dict | None) -> bool:
+    """Whether a file name stands for the same pose in two datasets, given their dataset.json
+    ``sampling`` specs (`SamplingSpec.names_poses_as`): true of re-renders of one sampling at
+    another attitude, image size or samples per pixel, and of its shards. False when either
+    spec is unknown; KeyError or TypeError when one is malformed."""
+    if a is None or b is None:
+        return False
+    return SamplingSpec.from_json(a).names_poses_as(SamplingSpec.from_json(b))
+
+
 @dataclass(frozen=True)
 class PoseJob:
     """One image to collect: its index in the whole set, file (relative to the dataset

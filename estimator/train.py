@@ -353,13 +353,11 @@ def _held_out(
     same grid (a re-render at another attitude, say, or a shard; `names_poses_as`); on
     another grid they do not, and the splits are random."""
     from estimator.modeldir import read_info
-    from estimator.sampling import SamplingSpec
+    from estimator.sampling import same_pose_names
 
     theirs = read_info(model_dir).get("dataset", {}).get("sampling")
-    ours = ds.info.get("sampling")
     try:
-        same = theirs is None or (ours is not None and SamplingSpec.from_json(theirs)
-                                  .names_poses_as(SamplingSpec.from_json(ours)))  # fmt: skip
+        same = theirs is None or same_pose_names(theirs, ds.info.get("sampling"))
     except (KeyError, TypeError) as e:
         raise ValueError(f"the sampling specs of {Path(model_dir) / 'model.json'} and "
                          f"{ds.folder / 'dataset.json'} are not readable ({e!r})"

@@ -10,7 +10,7 @@ SIZE = (64, 48)  # px: the tiny datasets' images
 FAST = {"repeats": 2, "max_epochs": 12, "batch_size": 32}  # training settings for tiny sets
 
 
-def collect_square(out: Path, scene: scenes.Scene, **sampling) -> Path:
+def collect_square(out: Path, scene: scenes.Scene, supersample: int = 1, **sampling) -> Path:
     """A dataset of the bundled scene's 4 cm square at the field centre, 64×48 px."""
     from estimator.collect import collect
     from estimator.freespace import free_space
@@ -18,7 +18,15 @@ def collect_square(out: Path, scene: scenes.Scene, **sampling) -> Path:
 
     space = free_space(scene, scene.camera.robot)
     spec = make_spec(space, region=(-0.02, -0.02, 0.02, 0.02), **sampling)
-    collect(scenes.BUNDLED_SCENE, out, spec, size=SIZE, workers=1, progress=False)
+    collect(
+        scenes.BUNDLED_SCENE,
+        out,
+        spec,
+        size=SIZE,
+        workers=1,
+        supersample=supersample,
+        progress=False,
+    )
     return out
 
 

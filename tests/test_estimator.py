@@ -321,6 +321,27 @@ def test_evaluate_uses_the_held_out_images_of_the_training_set(
     assert mae == pytest.approx(held.metrics.x.mae)
 
 
+def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
+    model_dir: Path, tiny: Path, bundled: scenes.Scene, tmp_path_factory
+) -> None:
+    from estimator.dataset import DatasetError
+
+    # The training grid at 2 × 2 samples per pixel: other images of the same poses, same names.
+    folder = tmp_path_factory.mktemp("again")
+    again = collect_square(folder, bundled, supersample=2, grid=0.01, rotations=8)
+    assert file_sha256(again / "manifest.csv") != file_sha256(tiny / "manifest.csv")
+    test = set(json.loads((model_dir / "split.json").read_text())["test"])
+    usable = [r.file for r in open_dataset(again).training_rows()]
+    [e], _ = evaluate(model_dir, [again], None, progress=False)
+    assert e.held_out and e.files == [f for f in usable if f in test] and e.files
+    # Its rows without the test poses: every image shows a pose the model learnt.
+    lines = (again / "manifest.csv").read_text().splitlines()
+    kept = [ln for ln in lines[1:] if ln.split(",")[1] not in test]
+    (again / "manifest.csv").write_text("\n".join([lines[0], *kept]) + "\n")
+    with pytest.raises(DatasetError, match="none of its test poses"):
+        evaluate(model_dir, [again], None, progress=False)
+
+
 def test_poses_from_the_feature_cache_are_read_in_batches(model_dir: Path, tiny: Path) -> None:
     loaded = load_model(model_dir)
     ds = open_dataset(tiny)
