@@ -27,6 +27,7 @@ from estimator.forest import fit_forest, forest_poses, marker_features
 from estimator.marker_map import learn_map
 from estimator.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
 from scenes import CameraModel, Pose2D
+from scenes.camera import check_supersample
 from scenes.markers import precise_aruco_detector
 
 if TYPE_CHECKING:
@@ -49,8 +50,6 @@ class MarkerBaseline:
     """A marker-based pose estimator; images are RGB uint8 (H, W, 3) of any size with the
     camera's field of view (the camera matrix follows the size)."""
 
-    supersample = 1  # renders for it (`scenes.World`): markers decode from plain ones as well
-
     def __init__(
         self,
         method: str,
@@ -64,6 +63,7 @@ class MarkerBaseline:
         sizes: dict[int, float] | None = None,
         fusion: str = "joint",
         input_size: tuple[int, int] = DEFAULT_SIZE,
+        supersample: int = 1,
         info: dict[str, Any] | None = None,
     ) -> None:
         if method not in METHODS:
@@ -75,6 +75,7 @@ class MarkerBaseline:
         self.corners, self.forest, self.ids, self.sizes = corners, forest, ids, sizes
         self.fusion = fusion
         self.input_size = input_size  # what a renderer should give it (any size works)
+        self.supersample = supersample  # samples per pixel of the renders it learnt from
         self.info = info or {}
         if forest is not None:
             forest.set_params(n_jobs=1)  # one image at a time: threads cost more than they give
@@ -171,9 +172,11 @@ def train_baseline(
     poses: np.ndarray,
     seed: int = 0,
     trees: int = 100,
+    supersample: int = 1,
 ) -> MarkerBaseline:
     """A marker-map or forest baseline learnt from images (`sightings` of each, `poses` (N, 3)
-    x m, y m, θ rad) of a scene rendered at `size` (w, h) with the robot as `attitude`."""
+    x m, y m, θ rad) of a scene rendered at `size` (w, h) with the robot as `attitude` and
+    `supersample` × `supersample` samples per pixel."""
     mount = camera_mount(scene, attitude)
     focal = scene.camera.focal_length
     k = CameraModel(focal_length=focal).resized(*size).intrinsics()
@@ -183,7 +186,7 @@ def train_baseline(
         corners, counts = learn_map(observations, k, mount)
         info["sightings"] = {str(i): n for i, n in counts.items()}
         return MarkerBaseline(method, focal, mount, attitude, corners=corners, input_size=size,
-                              info=info)  # fmt: skip
+                              supersample=supersample, info=info)  # fmt: skip
     if method != "forest":
         raise ValueError(f"method {method!r}: only marker-map and forest are trained")
     decodable = [m for m in scene.markers if not m.mirrored]
@@ -197,7 +200,7 @@ def train_baseline(
     forest = fit_forest(rows, np.asarray(poses)[seen], seed, trees)
     info["trees"] = trees
     return MarkerBaseline(method, focal, mount, attitude, forest=forest, ids=ids, sizes=sizes,
-                          input_size=size, info=info)  # fmt: skip
+                          input_size=size, supersample=supersample, info=info)  # fmt: skip
 
 
 def save_baseline(folder: str | Path, b: MarkerBaseline) -> Path:
@@ -208,7 +211,8 @@ def save_baseline(folder: str | Path, b: MarkerBaseline) -> Path:
     d: dict[str, Any] = {
         "kind": KIND, "format": FORMAT_VERSION, "method": b.method, "fusion": b.fusion,
         "camera": {"focal_length": b.focal_length}, "input_size": list(b.input_size),
-        "mount": b.mount.to_dict(), "attitude": b.attitude, "info": b.info,
+        "mount": b.mount.to_dict(), "attitude": b.attitude, "supersample": b.supersample,
+        "info": b.info,
     }  # fmt: skip
     if b.corners is not None:
         d["markers"] = {str(i): c.tolist() for i, c in b.corners.items()}
@@ -248,11 +252,14 @@ def load_baseline(folder: str | Path) -> MarkerBaseline:
             forest, ids, sizes = _load_forest(Path(folder), d["forest"])
         elif corners is None:
             raise KeyError("markers")
+        field = "supersample"
+        supersample = check_supersample(d.get("supersample", 1))
         field = "camera"
         return MarkerBaseline(
             method, float(d["camera"]["focal_length"]), mount, str(d.get("attitude", "rest")),
             corners=corners, forest=forest, ids=ids, sizes=sizes, fusion=d.get("fusion", "joint"),
-            input_size=tuple(d.get("input_size", DEFAULT_SIZE)), info=d.get("info", {}),
+            input_size=tuple(d.get("input_size", DEFAULT_SIZE)),
+            supersample=supersample, info=d.get("info", {}),
         )  # fmt: skip
     except BaselineError:
         raise

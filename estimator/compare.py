@@ -125,6 +125,7 @@ def compare(
     ds = open_dataset(dataset)
     scene = scenes.load(ds.info["scene"]["path"])
     attitude = ds.info.get("attitude", "placed")
+    supersample = int(ds.info.get("supersample", 1))  # the renders' samples per pixel
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
     rows = ds.training_rows(None)
     files = [r.file for r in rows]
@@ -141,9 +142,11 @@ def compare(
         split = [
             _marker_method(analytic(scene, attitude)),
             _marker_method(train_baseline("marker-map", scene, attitude, size,
-                                          [seen[i] for i in train], poses[train])),
+                                          [seen[i] for i in train], poses[train],
+                                          supersample=supersample)),
             _marker_method(train_baseline("forest", scene, attitude, size, [seen[i] for i in train],
-                                          poses[train], seed=seed + r, trees=trees)),
+                                          poses[train], seed=seed + r, trees=trees,
+                                          supersample=supersample)),
         ]  # fmt: skip
         log(f"split {r + 1}/{len(tests)}: {len(train)} images to learn from, {len(test)} to test")
         for m in split:

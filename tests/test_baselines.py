@@ -160,7 +160,7 @@ def test_the_map_learner_triangulates_squares_and_drops_the_rest(bundled) -> Non
     assert learn_map(observations[:2], k, mount)[0] == {}
 
 
-def test_the_forest_trains_predicts_and_round_trips(learnt, marked, tmp_path) -> None:
+def test_the_forest_trains_predicts_and_round_trips(learnt, marked, bundled, tmp_path) -> None:
     built, seen, poses = learnt
     forest = built["forest"]
     pred = forest.locate_all(seen, SIZE)
@@ -173,6 +173,10 @@ def test_the_forest_trains_predicts_and_round_trips(learnt, marked, tmp_path) ->
     folder = save_baseline(tmp_path / "forest", forest)
     again = load_baseline(folder)
     np.testing.assert_allclose(again.locate_all(seen[:10], SIZE), pred[:10])
+    assert again.supersample == 1
+    # It keeps the samples per pixel of the renders it learnt from: renders for it match.
+    fine = train_baseline("forest", bundled, "rest", SIZE, seen, poses, trees=3, supersample=2)
+    assert load_baseline(save_baseline(tmp_path / "fine", fine)).supersample == 2
     # The file is checked before it is opened.
     data = (folder / "forest.skops").read_bytes()
     (folder / "forest.skops").write_bytes(data[:-10])
@@ -194,6 +198,16 @@ def test_bad_baseline_directories_are_refused(bundled, tmp_path) -> None:
     (other / "baseline.json").write_text(json.dumps(info))
     with pytest.raises(BaselineError, match='bad "markers" field'):
         load_baseline(other)
+    # Samples per pixel: absent in older files (one), else a whole number ≥ 1.
+    third = save_baseline(tmp_path / "c", analytic(bundled))
+    info = json.loads((third / "baseline.json").read_text())
+    del info["supersample"]
+    (third / "baseline.json").write_text(json.dumps(info))
+    assert load_baseline(third).supersample == 1
+    info["supersample"] = 0
+    (third / "baseline.json").write_text(json.dumps(info))
+    with pytest.raises(BaselineError, match='bad "supersample" field'):
+        load_baseline(third)
     (folder / "baseline.json").write_text("{")
     with pytest.raises(BaselineError, match="not readable as JSON"):
         load_baseline(folder)
