@@ -42,7 +42,7 @@ class PoseEstimator:
         # renders made for this model must match.
         self.attitude = loaded.info.get("dataset", {}).get("attitude", "placed")
         # Samples per pixel along each axis of those renders (`scenes.World`): likewise.
-        self.supersample = int(loaded.info.get("dataset", {}).get("supersample", 1))
+        self.supersample = loaded.info.get("dataset", {}).get("supersample", 1)
         self.runtime = runtime
         self._detector = aruco_detector()
         self._session = None

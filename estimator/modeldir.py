@@ -31,6 +31,7 @@ from estimator.backbones import (
 )
 from estimator.heads import HeadSpec, TargetCoding, head_spec_from_dict
 from estimator.network import PoseHeads, PoseModel, Tail, Trunk, frozen
+from scenes.camera import check_supersample
 
 WEIGHTS = "weights.pt"
 INFO = "model.json"
@@ -172,6 +173,10 @@ def read_info(folder: str | Path) -> dict[str, Any]:
     base = info.get("weights", {}).get("base")
     if base is not None and not isinstance(base, dict):
         raise ModelError(f'{path}: "weights": "base" is not an object')
+    try:  # renders for the model are made with it (`PoseEstimator.supersample`)
+        check_supersample(info.get("dataset", {}).get("supersample", 1))
+    except ValueError as e:
+        raise ModelError(f'{path}: "dataset": "supersample": {e}') from e
     return info
 
 

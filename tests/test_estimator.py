@@ -617,6 +617,7 @@ MODEL_JSON_DAMAGE = {
     "base-text": lambda info: info["weights"].update(base="efficientnet"),
     "input_size": lambda info: info["network"].pop("input_size"),
     "input_size-zero": lambda info: info["network"].update(input_size=[0, 48]),
+    "supersample-half": lambda info: info["dataset"].update(supersample=0.5),
 }
 
 
@@ -635,6 +636,7 @@ MODEL_JSON_DAMAGE = {
         ("base-text", '"base" is not an object'),
         ("input_size", '"input_size" must be'),
         ("input_size-zero", '"input_size" must be'),
+        ("supersample-half", '"supersample": supersample must be a whole number'),
     ],
 )
 def test_corrupt_or_foreign_model_files_are_refused(
