@@ -126,9 +126,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser(
         "evaluate",
         help="the paper's metrics of a model on datasets (Table 1 / Table 2), with plots",
-        description="Evaluate a model on datasets: on its training dataset, the saved model's "
-        "held-out test images; on others, every usable image. Writes report.md, metrics.json "
-        "and plots.",
+        description="Evaluate a model on datasets: on its training dataset, or another render "
+        "of its poses, the saved model's held-out test images; on others, every usable image. "
+        "Writes report.md, metrics.json and plots.",
     )
     e.add_argument("model", type=Path, help="model directory")
     e.add_argument("datasets", type=Path, nargs="+", help="dataset directories")

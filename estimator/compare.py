@@ -125,7 +125,7 @@ def compare(
     ds = open_dataset(dataset)
     scene = scenes.load(ds.info["scene"]["path"])
     attitude = ds.info.get("attitude", "placed")
-    supersample = int(ds.info.get("supersample", 1))  # the renders' samples per pixel
+    supersample = ds.info.get("supersample", 1)  # the renders' samples per pixel
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
     rows = ds.training_rows(None)
     files = [r.file for r in rows]
@@ -248,7 +248,8 @@ def _is_paper(est) -> bool:
 
 
 def _test_parts(ds: Dataset, files: list[str], cnns, repeats: int, seed: int) -> list[np.ndarray]:
-    """Test indices per split; the first is the first CNN's own when it learnt this dataset."""
+    """Test indices per split; the first is the first CNN's own when it learnt this dataset
+    or another render of its poses (`scored_files`)."""
     parts = [split_indices(len(files), SPLIT_FRACTIONS, seed + r)[2] for r in range(repeats)]
     for _, est, _ in cnns[:1]:
         held, is_test = scored_files(est.loaded.folder, est.info, ds, None)

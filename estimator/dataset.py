@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
+from scenes.camera import check_supersample
+
 MANIFEST = "manifest.csv"
 INFO = "dataset.json"
 IMAGES = "images"
@@ -191,6 +193,10 @@ def open_dataset(folder: str | Path) -> Dataset:
         raise DatasetError(f"{folder}: no {INFO}; not a dataset directory")
     if info.get("status") != "complete":
         raise DatasetError(f"{folder}: collection is not complete; rerun the collect command")
+    try:  # renders for a model or baseline learnt from it are made with it
+        check_supersample(info.get("supersample", 1))
+    except ValueError as e:
+        raise DatasetError(f'{folder / INFO}: "supersample": {e}') from e
     rows = read_manifest(folder)
     missing = [r.file for r in rows if not (folder / r.file).is_file()]
     if missing:

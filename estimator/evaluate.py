@@ -21,7 +21,7 @@ from estimator.features import TrunkKey, file_sha256, trunk_features
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.modeldir import LoadedModel, ModelError, load_model
 from estimator.results import SPLIT
-from estimator.sampling import same_pose_names
+from estimator.sampling import spec_of
 from estimator.train import predict_features
 
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
@@ -76,22 +76,22 @@ def scored_files(
 ) -> tuple[list[str], bool]:
     """The images to score a model (or baseline) directory on, and whether they are its
     held-out test images: on its training dataset the ones its split.json names; on another
-    render of that dataset's poses (another attitude, image size or samples per pixel, or a
-    shard: `same_pose_names`) those of them usable there, as every other image shows a pose
-    it learnt; else every usable image. `info`: its description (model.json or
-    baseline.json's ``info``)."""
+    render of that dataset's poses (another attitude, image size or samples per pixel, or an
+    overlapping shard: `SamplingSpec.shares_poses`) those of them usable there, as the
+    others may show poses it learnt; else every usable image. `info`: its description
+    (model.json or baseline.json's ``info``); without a ``sampling`` spec (older files) only
+    the training dataset itself is recognised."""
     trained = info.get("dataset", {})
-    usable = [r.file for r in ds.training_rows(keep_ambiguous)]
-    own = trained.get("manifest_sha256") is not None and (
-        trained["manifest_sha256"] == file_sha256(ds.folder / MANIFEST)
-    )
-    try:
-        rerender = not own and same_pose_names(trained.get("sampling"), ds.info.get("sampling"))
-    except (KeyError, TypeError) as e:
-        raise ModelError(f"the sampling specs of {folder} and {ds.folder / 'dataset.json'} "
-                         f"are not readable ({e!r})") from e  # fmt: skip
-    if not (own or rerender):
-        return usable, False
+    manifest = trained.get("manifest_sha256")
+    own = manifest is not None and manifest == file_sha256(ds.folder / MANIFEST)
+    if not own:
+        try:
+            theirs = spec_of(trained.get("sampling"), f'{folder}: "dataset": "sampling"')
+        except ValueError as e:
+            raise ModelError(str(e)) from e
+        ours = spec_of(ds.info.get("sampling"), f'{ds.folder / "dataset.json"}: "sampling"')
+        if theirs is None or ours is None or not theirs.shares_poses(ours):
+            return [r.file for r in ds.training_rows(keep_ambiguous)], False
     path = folder / SPLIT
     try:
         test = [str(f) for f in json.loads(path.read_text())["test"]]
@@ -101,8 +101,11 @@ def scored_files(
         ) from e
     if own:
         return test, True
+    # Another render may flag other images ambiguous: keep those the model was tested on
+    # by its own rule unless told otherwise.
+    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
     names = set(test)
-    kept = [f for f in usable if f in names]
+    kept = [r.file for r in ds.training_rows(keep) if r.file in names]
     if not kept:
         raise DatasetError(f"{ds.folder}: its images show poses {folder} learnt, and none of "
                            "its test poses: nothing here is held out to score it on")  # fmt: skip
@@ -125,7 +128,8 @@ def evaluate_baseline(
     progress: bool = True,
 ) -> tuple[Evaluation, float]:
     """A marker baseline (`estimator.baselines`) on a dataset: its held-out test images when it
-    learnt from that dataset (`simtwo-bridge compare` writes them), else every usable image.
+    learnt from that dataset or another render of its poses (`scored_files`; `simtwo-bridge
+    compare` writes them), else every usable image.
     Metrics are over the images it gives a pose for; returns them and that share."""
     ds = open_dataset(dataset)
     files, held_out = scored_files(Path(folder), b.info, ds, keep_ambiguous)

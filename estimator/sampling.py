@@ -71,15 +71,26 @@ class SamplingSpec:
         fields = ("region", "grid", "rotations", "random", "seed")
         return all(getattr(self, f) == getattr(other, f) for f in fields)
 
+    def shares_poses(self, other: SamplingSpec) -> bool:
+        """Whether the two specs' datasets can show one pose under one name: the same names
+        (`names_poses_as`) and shards, if any, that share an index. Shard (k, n) keeps the
+        indices i ≡ k − 1 (mod n), so two shards meet where k − 1 ≡ k′ − 1 (mod gcd(n, n′))."""
+        if not self.names_poses_as(other):
+            return False
+        (k, n), (k2, n2) = self.shard or (1, 1), other.shard or (1, 1)
+        return (k - 1) % math.gcd(n, n2) == (k2 - 1) % math.gcd(n, n2)
 
-def same_pose_names(a: dict | None, b: dict | None) -> bool:
-    """Whether a file name stands for the same pose in two datasets, given their dataset.json
-    ``sampling`` specs (`SamplingSpec.names_poses_as`): true of re-renders of one sampling at
-    another attitude, image size or samples per pixel, and of its shards. False when either
-    spec is unknown; KeyError or TypeError when one is malformed."""
-    if a is None or b is None:
-        return False
-    return SamplingSpec.from_json(a).names_poses_as(SamplingSpec.from_json(b))
+
+def spec_of(d: dict | None, source: str) -> SamplingSpec | None:
+    """A ``sampling`` spec as dataset.json or model.json stores it (None when absent, as in
+    files from before the field); ValueError naming `source`, where it came from, when it is
+    malformed."""
+    if d is None:
+        return None
+    try:
+        return SamplingSpec.from_json(d)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{source} is not a readable sampling spec ({e!r})") from e
 
 
 @dataclass(frozen=True)

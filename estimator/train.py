@@ -350,21 +350,18 @@ def _held_out(
     model learnt.
 
     File names stand for grid indices, so they name the same poses only in datasets of the
-    same grid (a re-render at another attitude, say, or a shard; `names_poses_as`); on
+    same grid (a re-render at another attitude, say, or a shard; `shares_poses`); on
     another grid they do not, and the splits are random."""
     from estimator.modeldir import read_info
-    from estimator.sampling import same_pose_names
+    from estimator.sampling import spec_of
 
-    theirs = read_info(model_dir).get("dataset", {}).get("sampling")
-    try:
-        same = theirs is None or same_pose_names(theirs, ds.info.get("sampling"))
-    except (KeyError, TypeError) as e:
-        raise ValueError(f"the sampling specs of {Path(model_dir) / 'model.json'} and "
-                         f"{ds.folder / 'dataset.json'} are not readable ({e!r})"
-                         ) from e  # fmt: skip
-    if not same:
-        log(f"{model_dir} learnt another sampling of the field, so its test images are not "
-            "these: random splits, whose test part may hold poses it learnt")  # fmt: skip
+    theirs = spec_of(read_info(model_dir).get("dataset", {}).get("sampling"),
+                     f'{Path(model_dir) / "model.json"}: "dataset": "sampling"')  # fmt: skip
+    ours = spec_of(ds.info.get("sampling"), f'{ds.folder / "dataset.json"}: "sampling"')
+    if theirs is not None and not (ours is not None and theirs.shares_poses(ours)):
+        log(f"{model_dir} learnt another sampling of the field (or another shard of it), so "
+            "its test images are not these: random splits, whose test part may hold poses it "
+            "learnt")  # fmt: skip
         return None
     path = Path(model_dir) / "split.json"
     try:

@@ -342,6 +342,55 @@ def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
         evaluate(model_dir, [again], None, progress=False)
 
 
+def test_evaluate_knows_which_renders_may_show_poses_the_model_learnt(
+    model_dir: Path, tiny: Path, tmp_path: Path
+) -> None:
+    from estimator.evaluate import scored_files
+
+    usable = [r.file for r in open_dataset(tiny).training_rows()]
+    test = json.loads((model_dir / "split.json").read_text())["test"]
+    sampling = json.loads((model_dir / "model.json").read_text())["dataset"]["sampling"]
+    ds = open_dataset(tiny)
+    fake = replace(ds, info={**ds.info, "sampling": {**sampling, "shard": [2, 2]}})
+
+    def scored(**dataset):  # a model of another manifest whose dataset fields are `dataset`
+        folder = _model_copy(model_dir, tmp_path / str(len(list(tmp_path.iterdir()))), **dataset)
+        return scored_files(folder, json.loads((folder / "model.json").read_text()), fake, None)
+
+    # Shard 2/2 of its grid shows none of the poses of a model of shard 1/2, all of shard 2/4's.
+    assert scored(manifest_sha256="0" * 64, sampling={**sampling, "shard": [1, 2]}) == (
+        usable, False)  # fmt: skip
+    files, held = scored(manifest_sha256="0" * 64, sampling={**sampling, "shard": [2, 4]})
+    assert held and set(files) == set(test) & set(usable)
+    # A model saved before model.json recorded its sampling: known by its manifest alone.
+    assert scored(manifest_sha256="0" * 64, sampling=None) == (usable, False)
+    with pytest.raises(ModelError, match='"dataset": "sampling" is not a readable sampling'):
+        scored(manifest_sha256="0" * 64, sampling={"grid": 0.01})
+
+
+def test_a_dataset_with_bad_samples_per_pixel_is_refused(tiny: Path, tmp_path: Path) -> None:
+    from estimator.dataset import DatasetError
+
+    bad = tmp_path / "bad"
+    shutil.copytree(tiny, bad, ignore=shutil.ignore_patterns("features"))
+    info = json.loads((bad / "dataset.json").read_text())
+    (bad / "dataset.json").write_text(json.dumps({**info, "supersample": 1.5}))
+    with pytest.raises(DatasetError, match=r'dataset\.json: "supersample": supersample must be'):
+        open_dataset(bad)
+
+
+def test_shards_share_poses_where_their_indices_meet() -> None:
+    from estimator.sampling import SamplingSpec
+
+    base = SamplingSpec(region=(0.0, 0.0, 1.0, 1.0), grid=0.01, rotations=4, random=0, seed=0)
+    meet = {((1, 2), (2, 2)): False, ((1, 2), (1, 4)): True, ((2, 4), (1, 2)): False,
+            ((1, 3), (1, 2)): True, ((3, 6), (1, 4)): True, ((2, 6), (1, 4)): False}  # fmt: skip
+    for (a, b), shared in meet.items():
+        assert replace(base, shard=a).shares_poses(replace(base, shard=b)) is shared, (a, b)
+    assert base.shares_poses(replace(base, shard=(3, 5)))
+    assert not base.shares_poses(replace(base, grid=0.02))
+
+
 def test_poses_from_the_feature_cache_are_read_in_batches(model_dir: Path, tiny: Path) -> None:
     loaded = load_model(model_dir)
     ds = open_dataset(tiny)
