@@ -154,9 +154,9 @@ def evaluate(
     keep_ambiguous: bool | None = None,
     progress: bool = True,
 ) -> tuple[list[Evaluation], dict]:
-    """Evaluate the model in `model_dir` on each dataset; write report.md, metrics.json and
-    plots into `out` (default MODEL_DIR/eval-<first dataset>). Returns the evaluations and
-    the metrics.json content."""
+    """Evaluate the model in `model_dir` on each dataset; write report.md, metrics.json,
+    plots and each dataset's per-image poses (`report.PREDICTIONS_CSV`) into `out` (default
+    MODEL_DIR/eval-<first dataset>). Returns the evaluations and the metrics.json content."""
     answered: dict[str, float] = {}
     if is_baseline(model_dir):
         evals = []
@@ -183,6 +183,13 @@ def evaluate(
     content = report.metrics_json(summaries, info)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
+    by_markers = {}
+    for e in evals:
+        by_file = {r.file: r for r in e.dataset.rows}
+        markers = [by_file[f].markers for f in e.files]
+        report.write_predictions(out / report.PREDICTIONS_CSV.format(e.name), e.files, e.true,
+                                 e.pred, markers)  # fmt: skip
+        by_markers[e.name] = (e.true, e.pred, [len(m) for m in markers])
     first = evals[0]
     report.write_report(
         out,
@@ -192,5 +199,6 @@ def evaluate(
         first.true,
         first.pred,
         extra_rows={"Quantity of images": {e.name: len(e.files) for e in evals}},
+        by_markers=by_markers,
     )
     return evals, content

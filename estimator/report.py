@@ -7,8 +7,9 @@ drawn with matplotlib's Agg canvas on standalone figures (no pyplot state, nothi
 
 from __future__ import annotations
 
+import csv
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -35,6 +36,10 @@ PRED_VS_TRUE_PNG = "pred_vs_true.png"
 ERROR_HEATMAP_PNG = "error_heatmap.png"
 THETA_HISTOGRAM_PNG = "theta_errors.png"
 DEFAULT_NAME = "test"  # the name a lone Summary gets in metrics_json
+PREDICTIONS_CSV = "predictions-{}.csv"  # per dataset name, written by `evaluate`
+PREDICTION_FIELDS = ("file", "x_m", "y_m", "theta_rad", "pred_x_m", "pred_y_m", "pred_theta_rad",
+                     "position_error_m", "theta_error_deg", "markers")  # fmt: skip
+MARKER_GROUPS = ("0", "1", "2", "3", "4+")  # rows of markers_table: markers decoded per image
 
 _NAMES = {"mae": "MAE", "rmse": "RMSE", "nrmse": "NRMSE", "r2": "R²"}
 _SYMBOL = {"x": "x", "y": "y", "theta": "θ"}
@@ -123,6 +128,62 @@ def extras_table(summaries: Summaries, format: Format = "markdown") -> str:
             row.append(f"{_num(m * scale, d)} ± {_num(sd * scale, d)}")
         rows.append(row)
     return _render(cols, rows, format, label_cols=1)
+
+
+def write_predictions(
+    path: str | Path,
+    files: Sequence[str],
+    true: np.ndarray,
+    pred: np.ndarray,
+    markers: Sequence[Sequence[int]],
+) -> Path:
+    """Write one CSV row per image (columns `PREDICTION_FIELDS`): its true and predicted pose
+    in the design's field frame (x, y in m, theta in rad), the Euclidean position error (m),
+    the signed heading error pred − true on the circle (°), and the IDs of the markers decoded
+    in the stored image, ';'-separated as in the dataset's manifest. NaN for a target the
+    model does not estimate."""
+    t, p = check_poses(true, pred)
+    if not len(files) == len(t) == len(markers):
+        raise ValueError(f"{len(files)} files, {len(t)} poses and {len(markers)} marker lists")
+    pos, head = position_errors(t, p), heading_errors(t, p)
+    path = Path(path)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(PREDICTION_FIELDS)
+        for i, name in enumerate(files):
+            numbers = [*t[i], *p[i], pos[i], head[i]]
+            w.writerow([name, *(f"{v:.9g}" for v in numbers), ";".join(map(str, markers[i]))])
+    return path
+
+
+def markers_table(
+    sets: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[int]]], format: Format = "markdown"
+) -> str:
+    """Errors by how many markers were decoded in each image, per dataset: `sets` maps a
+    dataset's name to (true, pred, counts), poses as `pose_metrics` takes them and one count
+    per image. Rows: `MARKER_GROUPS` that hold images. Columns: images, MAE of x and y (mm)
+    and of θ (°, on the circle), median and 95th percentile of the position error (mm)."""
+    cols = [("", ""), ("markers", "decoded"), ("", "images"), ("MAE", "x [mm]"),
+            ("MAE", "y [mm]"), ("MAE", "θ [°]"), ("position error [mm]", "median"),
+            ("position error [mm]", "p95")]  # fmt: skip
+    rows = []
+    for name, (true, pred, counts) in sets.items():
+        t, p = check_poses(true, pred)
+        group = np.minimum(np.asarray(counts, dtype=int), len(MARKER_GROUPS) - 1)
+        if len(group) != len(t):
+            raise ValueError(f"{name}: {len(t)} poses and {len(group)} marker counts")
+        for g, label in enumerate(MARKER_GROUPS):
+            sel = group == g
+            if not sel.any():
+                continue
+            err = np.abs(p[sel, :2] - t[sel, :2]) * 1e3
+            pos = position_errors(t[sel], p[sel]) * 1e3
+            head = np.abs(heading_errors(t[sel], p[sel]))
+            rows.append([name, label, str(int(sel.sum())), _num(float(err[:, 0].mean()), 2),
+                         _num(float(err[:, 1].mean()), 2), _num(float(head.mean()), 2),
+                         _num(float(np.median(pos)), 1),
+                         _num(float(np.percentile(pos, 95)), 1)])  # fmt: skip
+    return _render(cols, rows, format, label_cols=2)
 
 
 def metrics_json(summaries: Summaries, runs_info: Mapping[str, Any] | None = None) -> dict:
@@ -253,6 +314,7 @@ def write_report(
     pred: np.ndarray | None,
     extra_rows: ExtraRows | None = None,
     field_extent: tuple[float, float, float, float] | None = None,
+    by_markers: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[int]]] | None = None,
 ) -> Path:
     """Write `report.md` and its plots into `out_dir` (created); return the report's path.
 
@@ -266,6 +328,8 @@ def write_report(
     - `extra_rows`: as table2's (training and inference times, image counts); below Table 1
       they become a table of their own.
     - `field_extent`: (x0, x1, y0, y1) in metres for the heat map; None for the data's extent.
+    - `by_markers`: as markers_table takes it, for a table of errors by the markers decoded in
+      each image; None for none.
 
     `metrics.json` is not written here: see metrics_json.
     """
@@ -294,6 +358,12 @@ def write_report(
         f"{GROSS_THETA_DEG:g}°.",
         "",
     ]
+    if by_markers:
+        lines += ["## Errors by the markers decoded in each image", "",
+                  markers_table(by_markers), "",
+                  "Markers: ArUco IDs decoded in the stored image (the dataset's manifest). "
+                  "An image with none there may show one in SimTwo's full frame, which is "
+                  "what decides whether it is ambiguous.", ""]  # fmt: skip
     if runs_info:
         lines += ["## Runs", ""]
         lines += [f"- {k}: {_info(v)}" for k, v in runs_info.items()]

@@ -315,6 +315,14 @@ def test_evaluate_uses_the_held_out_images_of_the_training_set(
     assert not full.held_out and len(full.files) == len(open_dataset(other).training_rows())
     assert set(content["summaries"]) == {tiny.name, other.name}
     assert "Std. Dev." in (model_dir / "ev" / "report.md").read_text()
+    # Per-image poses: the scored images in order, their predictions, and their markers.
+    lines = (model_dir / "ev" / f"predictions-{other.name}.csv").read_text().splitlines()
+    rows = [ln.split(",") for ln in lines[1:]]
+    assert [r[0] for r in rows] == full.files
+    np.testing.assert_allclose([[float(v) for v in r[4:7]] for r in rows], full.pred, rtol=1e-6)
+    by_file = {r.file: r for r in open_dataset(other).rows}
+    assert [r[9] for r in rows] == [";".join(map(str, by_file[f].markers)) for f in full.files]
+    assert (model_dir / "ev" / f"predictions-{tiny.name}.csv").is_file()
     assert main(["evaluate", str(model_dir), str(tiny), "--json", "--quiet"]) == 0
     printed = json.loads(capsys.readouterr().out)
     mae = printed["summaries"][tiny.name]["mean"]["x"]["mae"]

@@ -13,14 +13,17 @@ from estimator.metrics import ComponentMetrics, PoseMetrics, Summary, summarize
 from estimator.report import (
     ERROR_HEATMAP_PNG,
     PRED_VS_TRUE_PNG,
+    PREDICTION_FIELDS,
     THETA_HISTOGRAM_PNG,
     extras_table,
+    markers_table,
     metrics_json,
     plot_error_heatmap,
     plot_pred_vs_true,
     plot_theta_histogram,
     table1,
     table2,
+    write_predictions,
     write_report,
 )
 
@@ -153,6 +156,45 @@ def test_extras_table(summary: Summary) -> None:
     assert row == ["A", "4.0 ± 1.6", "30.0 ± 12.0", "1.50 ± 0.60", "20.00 ± 8.00", "5.00 ± 2.00"]
 
 
+def _by_markers() -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Four poses with hand-picked errors, and the markers decoded in each image."""
+    true = np.array([[0.0, 0.0, 0.0], [1.0, 1.0, np.radians(179.0)], [0.5, 0.0, 0.0],
+                     [0.2, 0.1, np.radians(-90.0)]])  # fmt: skip
+    err = np.array([[0.003, -0.004, 0.0], [-0.001, 0.0, np.radians(4.0)],
+                    [0.0, 0.002, np.radians(-1.0)], [0.006, 0.008, np.radians(2.0)]])  # fmt: skip
+    return true, true + err, [1, 5, 4, 1]
+
+
+def test_markers_table_groups_images_by_markers_decoded() -> None:
+    true, pred, counts = _by_markers()
+    table = markers_table({"A": (true, pred, counts)})
+    # One marker: images 0 and 3 (errors 3, 6 mm in x; 4, 8 in y; 0°, 2°; positions 5, 10 mm).
+    assert _cells(table, "A 1") == ["A", "1", "2", "4.50", "6.00", "1.00", "7.5", "9.8"]
+    # Four or more: images 1 and 2; image 1's heading crosses ±180° (179° + 4° is 4° off).
+    assert _cells(table, "A 4+") == ["A", "4+", "2", "0.50", "1.00", "2.50", "1.5", "1.9"]
+    assert "| A | 0 |" not in table and "| A | 2 |" not in table  # no images, no row
+    with pytest.raises(ValueError, match="4 poses and 3 marker counts"):
+        markers_table({"A": (true, pred, counts[:3])})
+
+
+def test_write_predictions_round_trip(tmp_path: Path) -> None:
+    import csv
+
+    true, pred, _ = _by_markers()
+    markers = [(7,), (1, 2, 3, 4, 5), (), (9,)]
+    files = [f"images/{i}.png" for i in range(4)]
+    path = write_predictions(tmp_path / "p.csv", files, true, pred, markers)
+    rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
+    assert tuple(rows[0]) == PREDICTION_FIELDS and [r["file"] for r in rows] == files
+    back = np.array([[float(r[k]) for k in PREDICTION_FIELDS[4:7]] for r in rows])
+    np.testing.assert_allclose(back, pred, rtol=1e-8)
+    assert float(rows[1]["theta_error_deg"]) == pytest.approx(4.0)
+    assert float(rows[3]["position_error_m"]) == pytest.approx(0.010)
+    assert [r["markers"] for r in rows] == ["7", "1;2;3;4;5", "", "9"]
+    with pytest.raises(ValueError, match="3 files, 4 poses"):
+        write_predictions(tmp_path / "q.csv", files[:3], true, pred, markers)
+
+
 def test_metrics_json(summary: Summary) -> None:
     d = metrics_json(summary, {"seeds": (1, 2, 3), "lr": 5e-4, "path": Path("/data/a")})
     back = json.loads(json.dumps(d, allow_nan=False))
@@ -206,6 +248,7 @@ def test_write_report_one_summary(
         true,
         pred,
         extra_rows={"Training time (Position) [s]": {"A": (10047.15, 3412.12)}},
+        by_markers={"A": _by_markers()},
     )
     assert path == tmp_path / "out" / "report.md"
     text = path.read_text(encoding="utf-8")
@@ -219,6 +262,8 @@ def test_write_report_one_summary(
     assert "- seeds: 1, 2, 3" in text
     assert "- images: A 4000, B 10" in text
     assert "(400 images)" in text
+    assert "## Errors by the markers decoded in each image" in text
+    assert _cells(text, "A 4+")[2] == "2"
     for name in (PRED_VS_TRUE_PNG, ERROR_HEATMAP_PNG, THETA_HISTOGRAM_PNG):
         assert f"]({name})" in text
         assert _is_png(tmp_path / "out" / name)
@@ -233,4 +278,5 @@ def test_write_report_several_summaries_no_plots(tmp_path: Path, summary: Summar
     assert _cells(text, "10 mm 4.0")[1] == "4.0 ± 1.6"  # the error-distribution row
     assert "## Plots" not in text
     assert "## Runs" not in text
+    assert "markers decoded" not in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md"]
