@@ -11,11 +11,15 @@ import threading
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from estimator import options
 from estimator.dataset import DEFAULT_SIZE
 from estimator.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
 from scenes.loader import BUNDLED_SCENE
+
+if TYPE_CHECKING:
+    from estimator.heads import HeadSpec
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -107,6 +111,16 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    help="also train on COPIES perturbed copies of each training image "
                    "(brightness, contrast, blur, noise, occlusion, JPEG; default 0)")  # fmt: skip
     t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
+    t.add_argument(
+        "--reduce",
+        type=int,
+        metavar="CHANNELS",
+        help="channels the spatial head reduces the feature map to (default 64)",
+    )
+    t.add_argument("--hidden", type=int, metavar="UNITS",
+                   help="hidden units of the spatial or pooled head (default 256); with --init, "
+                   "a wider head than its model's (--reduce too) grows, keeping what it "
+                   "computes")  # fmt: skip
     t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
     t.add_argument("--dropout", type=float, metavar="P",
                    help="the head's dropout probability (default: the preset's, 0.2 paper, 0 "
@@ -208,8 +222,11 @@ def _train(args: argparse.Namespace) -> int:
             raise ValueError("--init takes the preset and head of its model: leave out "
                              "--preset and --head")  # fmt: skip
         config = init_config(args.init, **overrides)
+        if args.reduce is not None or args.hidden is not None:  # checked against the model's
+            config = init_config(args.init, **overrides, head=_sized(config.head, args))
     else:
         config = resolve_config(args.preset or "default", **overrides)
+        config = replace(config, head=_sized(config.head, args))
     if args.head:
         config = replace(config, head=replace(config.head, kind=args.head))
     if args.dropout is not None:
@@ -224,6 +241,12 @@ def _train(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
         return 130
     return 0
+
+
+def _sized(head: HeadSpec, args: argparse.Namespace) -> HeadSpec:
+    """`head` with the --reduce and --hidden given."""
+    return replace(head, reduce=head.reduce if args.reduce is None else args.reduce,
+                   hidden=head.hidden if args.hidden is None else args.hidden)  # fmt: skip
 
 
 @contextlib.contextmanager

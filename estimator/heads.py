@@ -36,6 +36,10 @@ class HeadSpec:
     def __post_init__(self) -> None:
         if self.kind not in HEADS:
             raise ValueError(f"head {self.kind!r}: expected one of {', '.join(HEADS)}")
+        if not (isinstance(self.reduce, int) and isinstance(self.hidden, int)
+                and self.reduce >= 1 and self.hidden >= 1):  # fmt: skip
+            raise ValueError(f"head reduce {self.reduce!r}, hidden {self.hidden!r}: expected "
+                             "whole numbers of at least 1")  # fmt: skip
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout {self.dropout}: expected a probability in [0, 1)")
 
@@ -133,6 +137,53 @@ def build_head(spec: HeadSpec, in_shape: tuple[int, int, int], outputs: int) -> 
         nn.Dropout(spec.dropout),
         nn.Linear(spec.hidden, outputs),
     )
+
+
+def widens(old: HeadSpec, new: HeadSpec) -> bool:
+    """Whether `new` is `old` with more units (`widened_head` can grow one into the other):
+    the same ``spatial`` or ``pooled`` kind, `reduce` (spatial) and `hidden` no smaller, one
+    of them larger. Dropout, which has no weights, is not compared."""
+    if new.kind != old.kind or new.kind not in ("spatial", "pooled"):
+        return False
+    reduce_ok = new.kind == "pooled" or new.reduce >= old.reduce
+    grows = new.hidden > old.hidden or (new.kind == "spatial" and new.reduce > old.reduce)
+    return reduce_ok and new.hidden >= old.hidden and grows
+
+
+@torch.no_grad()
+def widened_head(
+    head: nn.Sequential, old: HeadSpec, new: HeadSpec, in_shape: tuple[int, int, int]
+) -> nn.Sequential:
+    """A head of `new`'s width computing what `head` (built by `build_head(old, in_shape,
+    ...)`) computes: its weights are copied, the added channels and hidden units start at
+    PyTorch's default initialisation, and every weight from an added unit to a unit `head`
+    had is zero. So a warm start may grow its head and training begins where the model was;
+    the zeros are trained like every other weight."""
+    if not widens(old, new):
+        raise ValueError(f"head {new} is not a wider {old}")
+    first, last = [m for m in head if isinstance(m, nn.Linear)]
+    grown = build_head(new, in_shape, last.out_features)
+    g_first, g_last = [m for m in grown if isinstance(m, nn.Linear)]
+    h0 = old.hidden
+    if old.kind == "spatial":
+        r0, hw = old.reduce, in_shape[1] * in_shape[2]
+        conv, bn = head[0], head[1]
+        grown[0].weight[:r0] = conv.weight
+        grown[0].bias[:r0] = conv.bias
+        for name in ("weight", "bias", "running_mean", "running_var"):
+            getattr(grown[1], name)[:r0] = getattr(bn, name)
+        grown[1].num_batches_tracked.copy_(bn.num_batches_tracked)
+        # Flattened (channel, pixel): the first layer's columns in blocks of h·w per channel.
+        w = g_first.weight.view(new.hidden, new.reduce, hw)
+        w[:h0, :r0] = first.weight.view(h0, r0, hw)
+        w[:h0, r0:] = 0.0
+    else:
+        g_first.weight[:h0] = first.weight
+    g_first.bias[:h0] = first.bias
+    g_last.weight[:, :h0] = last.weight
+    g_last.weight[:, h0:] = 0.0
+    g_last.bias.copy_(last.bias)
+    return grown
 
 
 def head_spec_from_dict(d: dict) -> HeadSpec:

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from estimator.backbones import BACKBONES, EfficientNetLite0
-from estimator.heads import HeadSpec, TargetCoding, build_head
+from estimator.heads import HeadSpec, TargetCoding, build_head, widened_head
 
 
 class Trunk(nn.Module):
@@ -103,6 +103,12 @@ class PoseHeads(nn.Module):
         else:
             pairs = zip(targets, self.widths, strict=True)
             self.heads = nn.ModuleDict({t: build_head(head, feature_shape, w) for t, w in pairs})
+
+    def widen(self, old: HeadSpec, new: HeadSpec) -> None:
+        """Grow every head from `old` (the spec it was built with) to `new`, keeping what it
+        computes (`widened_head`)."""
+        for name, head in self.heads.items():
+            self.heads[name] = widened_head(head, old, new, self.feature_shape)
 
     def raw(self, features: torch.Tensor, only: str | None = None) -> dict[str, torch.Tensor]:
         """Coded outputs per target (training units), from trunk features."""

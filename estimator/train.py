@@ -23,7 +23,7 @@ from tqdm import tqdm
 from estimator.backbones import build_backbone, packaged_lite0_path
 from estimator.dataset import Dataset, open_dataset
 from estimator.features import TrunkKey, file_sha256, trunk_features
-from estimator.heads import HeadSpec, TargetCoding
+from estimator.heads import HeadSpec, TargetCoding, head_spec_from_dict, widens
 from estimator.metrics import PoseMetrics, heading_errors, pose_metrics
 from estimator.network import PoseHeads, Tail, Trunk, frozen
 from estimator.options import LOSSES, TARGETS
@@ -199,7 +199,8 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
     """The configuration of a warm start from `model_dir`: that model's training configuration
     with `overrides` (None values ignored) replacing what may change (epochs, learning rate,
     seeds, repeats, loss, more fine-tuned blocks, …) and `init` set; ValueError when an
-    override would change the architecture otherwise."""
+    override would change the architecture otherwise: more fine-tuned blocks and a wider head
+    of the same kind (`heads.widens`) may be asked for."""
     from estimator.modeldir import read_info
 
     info = read_info(model_dir)
@@ -221,6 +222,7 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
         mine = given.get(k)
         if k == "head" and mine is not None:  # dropout has no weights: it may change
             mine = replace(mine, dropout=base.head.dropout)
+            deeper = widens(base.head, mine)  # wider, like deeper, keeps what the model computes
         if k in given and mine != getattr(base, k) and not deeper:
             raise ValueError(f"{k} {given[k]!r} differs from the {getattr(base, k)!r} of "
                              f"{model_dir}, which --init starts from")  # fmt: skip
@@ -231,7 +233,8 @@ def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -
     """The tail and heads of `config.init`, trainable, checked against this run's trunk.
 
     When this run fine-tunes more blocks than that model did, the blocks in front of its tail
-    are `backbone`'s (ImageNet) ones: its tail's input is then their output, as it was."""
+    are `backbone`'s (ImageNet) ones: its tail's input is then their output, as it was. When
+    this run's head is wider (`heads.widens`), the heads grow, computing what they did."""
     from estimator.modeldir import load_model
 
     loaded = load_model(config.init)
@@ -246,6 +249,9 @@ def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -
             m.p = config.head.dropout
     if config.tail_blocks > k:
         heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.tail_blocks)
+    theirs_head = head_spec_from_dict(loaded.info["network"]["head"])
+    if widens(theirs_head, config.head):
+        heads.widen(theirs_head, config.head)
     for p in heads.parameters():
         p.requires_grad_(True)
     return heads

@@ -27,7 +27,7 @@ from estimator.backbones import BACKBONES, VGG16Features
 from estimator.dataset import open_dataset
 from estimator.evaluate import evaluate, trunk_key
 from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
-from estimator.heads import TargetCoding
+from estimator.heads import HeadSpec, TargetCoding, build_head, widened_head, widens
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import _dataset_info, save_training
@@ -617,6 +617,68 @@ def test_a_warm_start_may_fine_tune_more_blocks(tiny: Path, tmp_path) -> None:
     with torch.inference_mode():
         a, b = one(rgb.float()), two(rgb.float())
     assert torch.allclose(a[:, :2], b[:, :2], atol=0.01)  # m, within the heads' batch-norm drift
+
+
+@pytest.mark.parametrize("kind", ["spatial", "pooled"])
+def test_a_widened_head_computes_what_it_did(kind: str) -> None:
+    torch.manual_seed(0)
+    old, new = HeadSpec(kind, reduce=4, hidden=8), HeadSpec(kind, reduce=6, hidden=20)
+    head = build_head(old, (5, 3, 2), 4)
+    x = torch.randn(16, 5, 3, 2)
+    head.train()
+    head(x)  # batch-norm running statistics that are not the defaults
+    grown = widened_head(head, old, new, (5, 3, 2))
+    assert grown[-1].weight.shape == (4, 20)
+    for mode in ("eval", "train"):  # running statistics, then the batch's
+        getattr(head, mode)(), getattr(grown, mode)()
+        with torch.no_grad():
+            torch.testing.assert_close(grown(x), head(x), rtol=1e-5, atol=1e-6)
+    # The added units are live: their outgoing weights get gradients at once, and once those
+    # have moved off zero, so do their incoming ones.
+    opt = torch.optim.SGD(grown.parameters(), lr=0.1)
+    grown(x).square().sum().backward()
+    assert grown[-1].weight.grad[:, 8:].abs().sum() > 0
+    opt.step()
+    opt.zero_grad()
+    grown(x).square().sum().backward()
+    first = next(m for m in grown if isinstance(m, torch.nn.Linear))
+    assert first.weight.grad[8:].abs().sum() > 0
+
+
+def test_which_heads_widen() -> None:
+    base = HeadSpec("spatial", reduce=64, hidden=256)
+    assert widens(base, replace(base, hidden=512)) and widens(base, replace(base, reduce=128))
+    assert widens(base, replace(base, reduce=128, dropout=0.2))
+    assert not widens(base, base)  # nothing to grow
+    assert not widens(base, replace(base, reduce=32, hidden=512))  # narrower somewhere
+    assert not widens(base, replace(base, kind="pooled", hidden=512))
+    assert not widens(HeadSpec("paper"), HeadSpec("paper", hidden=512))
+    pooled = HeadSpec("pooled", hidden=256)
+    assert widens(pooled, replace(pooled, hidden=300)) and not widens(
+        pooled, replace(pooled, reduce=9)
+    )
+    with pytest.raises(ValueError, match="is not a wider"):
+        widened_head(build_head(base, (5, 3, 2), 4), base, base, (5, 3, 2))
+    with pytest.raises(ValueError, match="hidden 0: expected whole numbers"):
+        HeadSpec(hidden=0)
+
+
+def test_a_warm_start_may_widen_its_head(tiny: Path, model_dir: Path, tmp_path, capsys) -> None:
+    out = tmp_path / "wider"
+    base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
+            "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
+    assert main([*base, "--reduce", "80", "--hidden", "300", "--out", str(out)]) == 0
+    head = json.loads((out / "model.json").read_text())["network"]["head"]
+    assert (head["reduce"], head["hidden"]) == (80, 300)
+    one, two = (load_model(d).model for d in (model_dir, out))
+    tested = json.loads((model_dir / "split.json").read_text())["test"]
+    rgb = torch.from_numpy(np.stack([load_image(tiny / f) for f in tested])).float()
+    with torch.inference_mode():
+        a, b = one(rgb), two(rgb)
+    assert torch.allclose(a[:, :2], b[:, :2], atol=0.01)  # m, within the heads' batch-norm drift
+    capsys.readouterr()
+    assert main([*base, "--hidden", "100", "--out", str(tmp_path / "bad")]) == 2
+    assert "differs from the" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
