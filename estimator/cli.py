@@ -150,6 +150,10 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--json", action="store_true", help="print metrics.json instead of tables")
     e.add_argument("--keep-ambiguous", action="store_true", default=None,
                    help="also evaluate images without a decodable marker")  # fmt: skip
+    e.add_argument("--part", choices=("test", "validation", "train"), default="test",
+                   help="on the training dataset (or a re-render of its poses), which part of "
+                   "the model's split to score: train shows how closely it fits what it "
+                   "learnt (default test)")  # fmt: skip
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.set_defaults(func=_evaluate)
 
@@ -278,7 +282,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     evals, content = evaluate(
         args.model, args.datasets, args.out, keep_ambiguous=args.keep_ambiguous,
-        progress=not args.quiet,
+        progress=not args.quiet, part=args.part,
     )  # fmt: skip
     if args.json:
         print(json.dumps(content, indent=1))
@@ -286,13 +290,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     summaries = {e.name: summarize([e.metrics]) for e in evals}
     answered = content["runs_info"].get(ANSWERED, {})
     for e in evals:
-        part = "held-out test images" if e.held_out else "usable images"
+        part = {None: "usable images", "test": "held-out test images",
+                "validation": "validation images", "train": "training images"}[e.part]  # fmt: skip
         if e.name in answered:
             share = answered[e.name]
             print(f"{e.name}: a pose for {len(e.files)} of {round(len(e.files) / share)} {part} "
                   f"({share:.1%}); metrics over those")  # fmt: skip
         else:
-            print(f"{e.name}: {len(e.files)} {'all ' * (not e.held_out)}{part}")
+            print(f"{e.name}: {len(e.files)} {'all ' * (e.part is None)}{part}")
     if len(evals) == 1:
         print(table1(summaries[evals[0].name], f"{evals[0].name}", format="text"))
     else:

@@ -24,6 +24,7 @@ from estimator.results import SPLIT
 from estimator.sampling import spec_of
 from estimator.train import predict_features
 
+PARTS = ("test", "validation", "train")  # parts of a model's split that evaluate can score
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
 
@@ -39,6 +40,7 @@ class Evaluation:
     true: np.ndarray
     pred: np.ndarray
     metrics: PoseMetrics
+    part: str | None = None  # which part of the model's split (PARTS), None for all images
 
 
 def trunk_key(loaded: LoadedModel) -> TrunkKey:
@@ -57,22 +59,35 @@ def evaluate_dataset(
     *,
     keep_ambiguous: bool | None = None,
     progress: bool = True,
+    part: str = "test",
 ) -> Evaluation:
-    """The model's poses on a dataset's images, against their labels."""
+    """The model's poses on a dataset's images, against their labels; `part` as in
+    `scored_files`."""
     ds = open_dataset(dataset)
-    files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous)
+    files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous, part)
     if not files:
         raise DatasetError(f"{ds.folder}: no usable images to evaluate on")
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     model = loaded.model
-    feats = trunk_features(ds, files, model.trunk, trunk_key(loaded), progress=progress)
+    # Training cached the features of every image it could use, in manifest order: a part
+    # of those is read from that entry rather than computed again under a key of its own.
+    trained = loaded.info.get("dataset", {})
+    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
+    usable = [r.file for r in ds.training_rows(keep)]
+    at = {f: i for i, f in enumerate(usable)}
+    whole = usable if held_out and all(f in at for f in files) else files
+    feats = trunk_features(ds, whole, model.trunk, trunk_key(loaded), progress=progress)
+    if whole is not files:
+        feats = feats[np.array([at[f] for f in files])]
     pred = predict_features(model.heads, feats, progress=progress)
-    return Evaluation(ds.folder.name, ds, files, held_out, true, pred, pose_metrics(true, pred))
+    metrics = pose_metrics(true, pred)
+    return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
+                      part if held_out else None)  # fmt: skip
 
 
 def scored_files(
-    folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None
+    folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None, part: str = "test"
 ) -> tuple[list[str], bool]:
     """The images to score a model (or baseline) directory on, and whether they are its
     held-out test images: on its training dataset the ones its split.json names; on another
@@ -80,7 +95,11 @@ def scored_files(
     overlapping shard: `SamplingSpec.shares_poses`) those of them usable there, as the
     others may show poses it learnt; else every usable image. `info`: its description
     (model.json or baseline.json's ``info``); without a ``sampling`` spec (older files) only
-    the training dataset itself is recognised."""
+    the training dataset itself is recognised. `part` (`PARTS`) picks the split's validation
+    or training images instead, to see how well the model fits what it learnt; ValueError on
+    a dataset that is not a render of the model's training poses, which has no such part."""
+    if part not in PARTS:
+        raise ValueError(f"part {part!r}: expected one of {', '.join(PARTS)}")
     trained = info.get("dataset", {})
     manifest = trained.get("manifest_sha256")
     own = manifest is not None and manifest == file_sha256(ds.folder / MANIFEST)
@@ -91,24 +110,36 @@ def scored_files(
             raise ModelError(str(e)) from e
         ours = spec_of(ds.info.get("sampling"), f'{ds.folder / "dataset.json"}: "sampling"')
         if theirs is None or ours is None or not theirs.shares_poses(ours):
+            if part != "test":
+                raise ValueError(f"{ds.folder}: {folder} did not learn from these poses, so "
+                                 f"there is no {part} part of its split here")  # fmt: skip
             return [r.file for r in ds.training_rows(keep_ambiguous)], False
     path = folder / SPLIT
     try:
-        test = [str(f) for f in json.loads(path.read_text())["test"]]
-    except (OSError, ValueError, KeyError, TypeError) as e:
+        split = json.loads(path.read_text())
+        test = [str(f) for f in split["test"]]
+        val = [str(f) for f in split.get("validation", [])] if part != "test" else []
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         raise ModelError(
             f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
         ) from e
-    if own:
-        return test, True
-    # Another render may flag other images ambiguous: keep those the model was tested on
-    # by its own rule unless told otherwise.
+    if part == "validation" and not val:
+        raise ModelError(f"{path}: names no validation images (saved before it recorded them)")
+    # The model's own rule for ambiguous images decides which it trained on; on another
+    # render, which may flag other images ambiguous, also which of its test images count.
     keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
-    names = set(test)
+    if part == "train":
+        held = set(test) | set(val)
+        return [r.file for r in ds.training_rows(keep) if r.file not in held], True
+    if own:
+        return (test if part == "test" else val), True
+    names = set(test if part == "test" else val)
     kept = [r.file for r in ds.training_rows(keep) if r.file in names]
     if not kept:
-        raise DatasetError(f"{ds.folder}: its images show poses {folder} learnt, and none of "
-                           "its test poses: nothing here is held out to score it on")  # fmt: skip
+        raise DatasetError(
+            f"{ds.folder}: its images show poses {folder} learnt, and none of its {part} "
+            "poses: nothing here is held out to score it on"
+        )
     return kept, True
 
 
@@ -142,7 +173,7 @@ def evaluate_baseline(
         raise DatasetError(f"{ds.folder}: {b.name} gives a pose for none of {len(files)} images")
     kept = [f for f, k in zip(files, ok, strict=True) if k]
     e = Evaluation(ds.folder.name, ds, kept, held_out, true[ok], pred[ok],
-                   pose_metrics(true[ok], pred[ok]))  # fmt: skip
+                   pose_metrics(true[ok], pred[ok]), "test" if held_out else None)  # fmt: skip
     return e, float(ok.mean())
 
 
@@ -153,11 +184,15 @@ def evaluate(
     *,
     keep_ambiguous: bool | None = None,
     progress: bool = True,
+    part: str = "test",
 ) -> tuple[list[Evaluation], dict]:
-    """Evaluate the model in `model_dir` on each dataset; write report.md, metrics.json,
+    """Evaluate the model in `model_dir` on each dataset (`part` as in `scored_files`); write
+    report.md, metrics.json,
     plots and each dataset's per-image poses (`report.PREDICTIONS_CSV`) into `out` (default
     MODEL_DIR/eval-<first dataset>). Returns the evaluations and the metrics.json content."""
     answered: dict[str, float] = {}
+    if is_baseline(model_dir) and part != "test":
+        raise ValueError(f"{model_dir}: a marker baseline is scored on test images only")
     if is_baseline(model_dir):
         evals = []
         for d in datasets:
@@ -167,7 +202,7 @@ def evaluate(
     else:
         loaded = load_model(model_dir)
         evals = [
-            evaluate_dataset(loaded, d, keep_ambiguous=keep_ambiguous, progress=progress)
+            evaluate_dataset(loaded, d, keep_ambiguous=keep_ambiguous, progress=progress, part=part)
             for d in datasets
         ]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")
@@ -178,6 +213,8 @@ def evaluate(
         "images": {e.name: len(e.files) for e in evals},
         "held out": {e.name: e.held_out for e in evals},
     }
+    if part != "test":
+        info["part"] = {e.name: e.part or "all images" for e in evals}
     if answered:
         info[ANSWERED] = answered
     content = report.metrics_json(summaries, info)

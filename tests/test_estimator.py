@@ -329,6 +329,31 @@ def test_evaluate_uses_the_held_out_images_of_the_training_set(
     assert mae == pytest.approx(held.metrics.x.mae)
 
 
+def test_evaluate_scores_any_part_of_the_split_from_the_training_cache(
+    model_dir: Path, tiny: Path, other: Path, trained, capsys
+) -> None:
+    rep = trained.repetitions[0]
+    cache = tiny / "features"
+    before = sorted(p.name for p in cache.iterdir())
+    for part, indices in (("train", rep.train), ("validation", rep.val), ("test", rep.test)):
+        [e], content = evaluate(model_dir, [tiny], model_dir / f"ev-{part}", progress=False,
+                                part=part)  # fmt: skip
+        assert sorted(e.files) == sorted(trained.files[i] for i in indices), part
+        assert e.part == part and e.held_out == (part == "test")
+        assert content["runs_info"].get("part", {tiny.name: "test"})[tiny.name] == part
+    # What training cached serves every part: no entry of their own.
+    assert sorted(p.name for p in cache.iterdir()) == before
+    # A model fits what it learnt at least as closely as what it did not (on this tiny set,
+    # by far); the figures are those of its own predictions.
+    [fit], _ = evaluate(model_dir, [tiny], model_dir / "ev-fit", progress=False, part="train")
+    assert fit.metrics.x.mae < rep.metrics.x.mae
+    assert main(["evaluate", str(model_dir), str(tiny), "--part", "train", "--quiet"]) == 0
+    assert f"{tiny.name}: {len(rep.train)} training images" in capsys.readouterr().out
+    # Another dataset has no such part.
+    assert main(["evaluate", str(model_dir), str(other), "--part", "train", "--quiet"]) == 2
+    assert "no train part of its split here" in capsys.readouterr().err
+
+
 def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
     model_dir: Path, tiny: Path, bundled: scenes.Scene, tmp_path_factory
 ) -> None:
