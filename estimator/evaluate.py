@@ -17,7 +17,7 @@ import numpy as np
 import estimator.report as report
 from estimator.baselines import analytic, is_baseline, load_estimator, observe
 from estimator.dataset import MANIFEST, Dataset, DatasetError, open_dataset
-from estimator.features import TrunkKey, file_sha256, trunk_features
+from estimator.features import TrunkKey, cached_features, file_sha256, trunk_features
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.modeldir import LoadedModel, ModelError, load_model
 from estimator.results import SPLIT
@@ -71,15 +71,16 @@ def evaluate_dataset(
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     model = loaded.model
     # Training cached the features of every image it could use, in manifest order: a part
-    # of those is read from that entry rather than computed again under a key of its own.
-    trained = loaded.info.get("dataset", {})
-    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
-    usable = [r.file for r in ds.training_rows(keep)]
+    # of its split is read from that entry rather than computed again under a key of its own.
+    key = trunk_key(loaded)
+    rule = loaded.info.get("dataset", {}).get("keep_ambiguous")
+    usable = [r.file for r in ds.training_rows(rule)]
     at = {f: i for i, f in enumerate(usable)}
-    whole = usable if held_out and all(f in at for f in files) else files
-    feats = trunk_features(ds, whole, model.trunk, trunk_key(loaded), progress=progress)
-    if whole is not files:
-        feats = feats[np.array([at[f] for f in files])]
+    whole = cached_features(ds, usable, key) if held_out else None
+    if whole is not None and all(f in at for f in files):
+        feats = whole[np.array([at[f] for f in files])]
+    else:
+        feats = trunk_features(ds, files, model.trunk, key, progress=progress)
     pred = predict_features(model.heads, feats, progress=progress)
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,

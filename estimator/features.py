@@ -91,6 +91,12 @@ def cache_key(dataset: Dataset, files: Sequence[str], key: TrunkKey) -> str:
     return h.hexdigest()[:24]
 
 
+def cached_features(dataset: Dataset, files: Sequence[str], key: TrunkKey) -> np.ndarray | None:
+    """What `trunk_features` would return for these inputs if it is cached already, else None
+    (nothing is computed)."""
+    return _complete(dataset.folder / CACHE_DIR, cache_key(dataset, files, key), len(files))
+
+
 def trunk_features(
     dataset: Dataset,
     files: Sequence[str],
