@@ -111,16 +111,13 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    help="also train on COPIES perturbed copies of each training image "
                    "(brightness, contrast, blur, noise, occlusion, JPEG; default 0)")  # fmt: skip
     t.add_argument("--head", choices=options.HEADS, help="head (default: the preset's)")
-    t.add_argument(
-        "--reduce",
-        type=int,
-        metavar="CHANNELS",
-        help="channels the spatial head reduces the feature map to (default 64)",
-    )
+    t.add_argument("--reduce", type=int, metavar="CHANNELS",
+                   help="channels the spatial head reduces the feature map to (default 64, or "
+                   "the --init model's)")  # fmt: skip
     t.add_argument("--hidden", type=int, metavar="UNITS",
-                   help="hidden units of the spatial or pooled head (default 256); with --init, "
-                   "a wider head than its model's (--reduce too) grows, keeping what it "
-                   "computes")  # fmt: skip
+                   help="hidden units of the spatial or pooled head (default 256, or the --init "
+                   "model's); with --init, a wider head than its model's (--reduce too) "
+                   "grows, keeping what it computes")  # fmt: skip
     t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
     t.add_argument("--dropout", type=float, metavar="P",
                    help="the head's dropout probability (default: the preset's, 0.2 paper, 0 "
@@ -150,7 +147,7 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--json", action="store_true", help="print metrics.json instead of tables")
     e.add_argument("--keep-ambiguous", action="store_true", default=None,
                    help="also evaluate images without a decodable marker")  # fmt: skip
-    e.add_argument("--part", choices=("test", "validation", "train"), default="test",
+    e.add_argument("--part", choices=options.PARTS, default="test",
                    help="on the training dataset (or a re-render of its poses), which part of "
                    "the model's split to score: train shows how closely it fits what it "
                    "learnt (default test)")  # fmt: skip
@@ -230,9 +227,9 @@ def _train(args: argparse.Namespace) -> int:
             config = init_config(args.init, **overrides, head=_sized(config.head, args))
     else:
         config = resolve_config(args.preset or "default", **overrides)
+        if args.head:
+            config = replace(config, head=replace(config.head, kind=args.head))
         config = replace(config, head=_sized(config.head, args))
-    if args.head:
-        config = replace(config, head=replace(config.head, kind=args.head))
     if args.dropout is not None:
         config = replace(config, head=replace(config.head, dropout=args.dropout))
     with _stopped_by_signals():
@@ -248,7 +245,11 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _sized(head: HeadSpec, args: argparse.Namespace) -> HeadSpec:
-    """`head` with the --reduce and --hidden given."""
+    """`head` with the --reduce and --hidden given; ValueError for one it has no use for."""
+    if args.hidden is not None and head.kind == "paper":
+        raise ValueError("--hidden: the paper's head has fixed layers (4096, 4096, 1072)")
+    if args.reduce is not None and head.kind != "spatial":
+        raise ValueError(f"--reduce: only the spatial head reduces channels, not {head.kind}")
     return replace(head, reduce=head.reduce if args.reduce is None else args.reduce,
                    hidden=head.hidden if args.hidden is None else args.hidden)  # fmt: skip
 

@@ -20,11 +20,11 @@ from estimator.dataset import MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.features import TrunkKey, cached_features, file_sha256, trunk_features
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.modeldir import LoadedModel, ModelError, load_model
+from estimator.options import PARTS
 from estimator.results import SPLIT
 from estimator.sampling import spec_of
 from estimator.train import predict_features
 
-PARTS = ("test", "validation", "train")  # parts of a model's split that evaluate can score
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
 
@@ -90,15 +90,18 @@ def evaluate_dataset(
 def scored_files(
     folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None, part: str = "test"
 ) -> tuple[list[str], bool]:
-    """The images to score a model (or baseline) directory on, and whether they are its
-    held-out test images: on its training dataset the ones its split.json names; on another
-    render of that dataset's poses (another attitude, image size or samples per pixel, or an
-    overlapping shard: `SamplingSpec.shares_poses`) those of them usable there, as the
-    others may show poses it learnt; else every usable image. `info`: its description
-    (model.json or baseline.json's ``info``); without a ``sampling`` spec (older files) only
-    the training dataset itself is recognised. `part` (`PARTS`) picks the split's validation
-    or training images instead, to see how well the model fits what it learnt; ValueError on
-    a dataset that is not a render of the model's training poses, which has no such part."""
+    """The images to score a model (or baseline) directory on, and whether they are a part of
+    its split rather than a whole dataset.
+
+    By default its held-out test images: on its training dataset the ones its split.json
+    names; on another render of that dataset's poses (another attitude, image size or
+    samples per pixel, or an overlapping shard: `SamplingSpec.shares_poses`) those of them
+    usable there, as the others may show poses it learnt; else every usable image. `info`:
+    its description (model.json or baseline.json's ``info``); without a ``sampling`` spec
+    (older files) only the training dataset itself is recognised. `part` (`PARTS`) picks
+    the split's validation images instead (there, or on a re-render), or its training images
+    (on the training dataset only: a re-render may hold poses outside the split), to see how
+    closely the model fits what it learnt; ValueError where there is no such part."""
     if part not in PARTS:
         raise ValueError(f"part {part!r}: expected one of {', '.join(PARTS)}")
     trained = info.get("dataset", {})
@@ -124,14 +127,20 @@ def scored_files(
         raise ModelError(
             f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
         ) from e
-    if part == "validation" and not val:
-        raise ModelError(f"{path}: names no validation images (saved before it recorded them)")
-    # The model's own rule for ambiguous images decides which it trained on; on another
-    # render, which may flag other images ambiguous, also which of its test images count.
-    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
+    if part != "test" and not val:
+        raise ModelError(f"{path}: names no validation images (saved before it recorded them), "
+                         f"so its {part} part is not known")  # fmt: skip
     if part == "train":
+        if not own:
+            raise ValueError(f"{ds.folder}: {folder} learnt from another render of these poses; "
+                             "its training part is known on its own dataset only")  # fmt: skip
+        # What it trained on: the images usable by its own rule outside the held-out parts.
         held = set(test) | set(val)
-        return [r.file for r in ds.training_rows(keep) if r.file not in held], True
+        rule = trained.get("keep_ambiguous")
+        return [r.file for r in ds.training_rows(rule) if r.file not in held], True
+    # The model's own rule for ambiguous images, unless told otherwise, decides which of its
+    # test (or validation) images count on another render, which may flag other ones.
+    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
     if own:
         return (test if part == "test" else val), True
     names = set(test if part == "test" else val)
@@ -188,9 +197,10 @@ def evaluate(
     part: str = "test",
 ) -> tuple[list[Evaluation], dict]:
     """Evaluate the model in `model_dir` on each dataset (`part` as in `scored_files`); write
-    report.md, metrics.json,
-    plots and each dataset's per-image poses (`report.PREDICTIONS_CSV`) into `out` (default
-    MODEL_DIR/eval-<first dataset>). Returns the evaluations and the metrics.json content."""
+    report.md, metrics.json, plots and each dataset's per-image poses
+    (`report.PREDICTIONS_CSV`) into `out` (default MODEL_DIR/eval-<first dataset>, with
+    -<part> appended for a part other than test). Returns the evaluations and the
+    metrics.json content."""
     answered: dict[str, float] = {}
     if is_baseline(model_dir) and part != "test":
         raise ValueError(f"{model_dir}: a marker baseline is scored on test images only")
@@ -207,7 +217,8 @@ def evaluate(
             for d in datasets
         ]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")
-    out = Path(out) if out else default / f"eval-{evals[0].name}"
+    suffix = "" if part == "test" else f"-{part}"  # a part's report beside the test one
+    out = Path(out) if out else default / f"eval-{evals[0].name}{suffix}"
     summaries = {e.name: summarize([e.metrics]) for e in evals}
     info = {
         "model": str(model_dir) if str(model_dir) == "analytic" else str(Path(model_dir).resolve()),

@@ -343,15 +343,46 @@ def test_evaluate_scores_any_part_of_the_split_from_the_training_cache(
         assert content["runs_info"].get("part", {tiny.name: "test"})[tiny.name] == part
     # What training cached serves every part: no entry of their own.
     assert sorted(p.name for p in cache.iterdir()) == before
-    # A model fits what it learnt at least as closely as what it did not (on this tiny set,
-    # by far); the figures are those of its own predictions.
+    # The training part's poses are the model's own on those images: it fits them closer
+    # than the test part's (on this tiny set, by far).
     [fit], _ = evaluate(model_dir, [tiny], model_dir / "ev-fit", progress=False, part="train")
+    order = [trained.files.index(f) for f in fit.files]
+    feats = trunk_features(trained.dataset, trained.files, trained.trunk, trained.key,
+                           progress=False)  # fmt: skip
+    expected = predict_features(load_model(model_dir).model.heads, feats[order], progress=False)
+    np.testing.assert_allclose(fit.pred, expected, atol=1e-6)
     assert fit.metrics.x.mae < rep.metrics.x.mae
     assert main(["evaluate", str(model_dir), str(tiny), "--part", "train", "--quiet"]) == 0
     assert f"{tiny.name}: {len(rep.train)} training images" in capsys.readouterr().out
+    assert (model_dir / f"eval-{tiny.name}-train" / "report.md").is_file()  # beside the test's
     # Another dataset has no such part.
     assert main(["evaluate", str(model_dir), str(other), "--part", "train", "--quiet"]) == 2
     assert "no train part of its split here" in capsys.readouterr().err
+
+
+def test_evaluate_knows_a_training_part_only_where_the_model_trained(
+    model_dir: Path, tiny: Path, bundled: scenes.Scene, tmp_path_factory, tmp_path
+) -> None:
+    from estimator.evaluate import scored_files
+
+    # A re-render of the training poses holds the validation images, but may hold poses
+    # outside the split (another shard, other ambiguity flags): no training part there.
+    again = collect_square(tmp_path_factory.mktemp("again2"), bundled, supersample=2,
+                           grid=0.01, rotations=8)  # fmt: skip
+    info = json.loads((model_dir / "model.json").read_text())
+    files, in_split = scored_files(model_dir, info, open_dataset(again), None, "validation")
+    val = json.loads((model_dir / "split.json").read_text())["validation"]
+    assert in_split and files and set(files) <= set(val)
+    with pytest.raises(ValueError, match="its training part is known on its own dataset only"):
+        scored_files(model_dir, info, open_dataset(again), None, "train")
+    # A split.json saved before validation images were recorded: neither part is known.
+    old = tmp_path / "old"
+    shutil.copytree(model_dir, old)
+    split = json.loads((old / "split.json").read_text())
+    (old / "split.json").write_text(json.dumps({"test": split["test"]}))
+    for part in ("validation", "train"):
+        with pytest.raises(ModelError, match=f"names no validation images.*its {part} part"):
+            scored_files(old, info, open_dataset(tiny), None, part)
 
 
 def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
@@ -704,6 +735,13 @@ def test_a_warm_start_may_widen_its_head(tiny: Path, model_dir: Path, tmp_path, 
     capsys.readouterr()
     assert main([*base, "--hidden", "100", "--out", str(tmp_path / "bad")]) == 2
     assert "differs from the" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+    # A size the head has no use for is refused, not ignored.
+    fresh = ["train", str(tiny), "--quiet", "--out", str(tmp_path / "bad")]
+    assert main([*fresh, "--head", "pooled", "--reduce", "32"]) == 2
+    assert "only the spatial head reduces channels, not pooled" in capsys.readouterr().err
+    assert main([*fresh, "--head", "paper", "--hidden", "512"]) == 2
+    assert "the paper's head has fixed layers" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
 
 
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
