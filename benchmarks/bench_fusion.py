@@ -1,0 +1,105 @@
+"""A CNN's positions replaced by a marker method's where that answers and agrees with it.
+
+Usage: python benchmarks/bench_fusion.py CNN.csv MARKERS.csv [--gate MM DEG]...
+
+Both files are `simtwo-bridge evaluate`'s predictions-DATASET.csv, of a CNN model and of a
+marker baseline (e.g. `analytic`) on the same dataset. A marker method answers only where
+markers decode, and can be wrong where few corners are seen; the CNN always answers. For
+each gate (position mm, heading °), an image whose marker pose lies within the gate of the
+CNN's takes the marker method's x, y and keeps the CNN's θ; every other image keeps the
+CNN's pose. Printed: MAE and RMSE of x, y (mm) and θ (°) over all the CNN's images, for the
+CNN alone (the baseline of the ratios), for each gate, and for the marker method and the
+CNN alone over the images the marker method answered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+from pathlib import Path
+
+import numpy as np
+
+from estimator.metrics import PoseMetrics, pose_metrics
+
+POSE = ("x_m", "y_m", "theta_rad")
+PRED = ("pred_x_m", "pred_y_m", "pred_theta_rad")
+
+
+def _read(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """file → (true pose, predicted pose), (x m, y m, θ rad) each."""
+    with path.open(newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    if not rows or any(k not in rows[0] for k in ("file", *POSE, *PRED)):
+        raise SystemExit(f"{path}: not a predictions CSV of simtwo-bridge evaluate")
+    return {r["file"]: (np.array([float(r[k]) for k in POSE]),
+                        np.array([float(r[k]) for k in PRED])) for r in rows}  # fmt: skip
+
+
+def fuse(
+    cnn: dict[str, tuple[np.ndarray, np.ndarray]],
+    markers: dict[str, tuple[np.ndarray, np.ndarray]],
+    gate_m: float,
+    gate_deg: float,
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """True and fused poses over the CNN's images, and how many took the markers' x, y."""
+    true, fused, taken = [], [], 0
+    for name, (t, p) in cnn.items():
+        pose = p.copy()
+        if name in markers:
+            m = markers[name][1]
+            turn = np.degrees(np.angle(np.exp(1j * (m[2] - p[2]))))
+            if np.hypot(*(m[:2] - p[:2])) <= gate_m and abs(turn) <= gate_deg:
+                pose[:2] = m[:2]
+                taken += 1
+        true.append(t)
+        fused.append(pose)
+    return np.array(true), np.array(fused), taken
+
+
+def _cells(m: PoseMetrics, base: PoseMetrics | None) -> str:
+    vals = [m.x.mae * 1e3, m.y.mae * 1e3, m.theta.mae, m.x.rmse * 1e3, m.y.rmse * 1e3,
+            m.theta.rmse]  # fmt: skip
+    out = " | ".join(f"{v:.2f}" for v in vals)
+    if base is None:
+        return out + " | |"
+    ratio = (m.x.mae / base.x.mae, m.y.mae / base.y.mae, m.theta.mae / base.theta.mae)
+    return out + " | " + " / ".join(f"{r:.2f}" for r in ratio) + " |"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("cnn", type=Path, help="predictions CSV of a CNN model")
+    ap.add_argument("markers", type=Path, help="predictions CSV of a marker baseline")
+    ap.add_argument("--gate", type=float, nargs=2, action="append", metavar=("MM", "DEG"),
+                    help="agreement gate; repeat for several (default 20 5, 50 5, 100 10, "
+                    "and no gate)")  # fmt: skip
+    args = ap.parse_args()
+    cnn, markers = _read(args.cnn), _read(args.markers)
+    gates = args.gate or [[20, 5], [50, 5], [100, 10], [np.inf, 180]]
+    true = np.array([t for t, _ in cnn.values()])
+    base = pose_metrics(true, np.array([p for _, p in cnn.values()]))
+    print(f"{datetime.date.today()}; {len(cnn)} images, {len(markers)} answered by the markers\n")
+    print("| poses | markers' x, y taken | MAE x [mm] | MAE y [mm] | MAE θ [°] | RMSE x [mm] "
+          "| RMSE y [mm] | RMSE θ [°] | MAE ratio to the CNN x / y / θ |")  # fmt: skip
+    print("|---|--:|--:|--:|--:|--:|--:|--:|--:|")
+    print(f"| CNN alone | 0 | {_cells(base, None)}")
+    for mm, deg in gates:
+        t, fused, taken = fuse(cnn, markers, mm / 1e3, deg)
+        label = "any distance" if not np.isfinite(mm) else f"within {mm:g} mm and {deg:g}°"
+        print(f"| fused, {label} | {taken} | {_cells(pose_metrics(t, fused), base)}")
+    answered = [f for f in markers if f in cnn]
+    alone = pose_metrics(np.array([markers[f][0] for f in answered]),
+                         np.array([markers[f][1] for f in answered]))  # fmt: skip
+    print(
+        f"| markers alone, {len(answered)} images answered | {len(answered)} | "
+        f"{_cells(alone, None)}"
+    )
+    same = pose_metrics(np.array([cnn[f][0] for f in answered]),
+                        np.array([cnn[f][1] for f in answered]))  # fmt: skip
+    print(f"| CNN alone, the same {len(answered)} images | 0 | {_cells(same, None)}")
+
+
+if __name__ == "__main__":
+    main()
