@@ -96,7 +96,8 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--init", type=Path, metavar="MODEL_DIR",
                    help="start from this model's weights instead of random ones (a warm start, "
                    "e.g. on re-rendered data); its configuration is the default of every "
-                   "option, and its architecture cannot change (--finetune may grow)")  # fmt: skip
+                   "option, and its architecture cannot change (--finetune, --reduce and "
+                   "--hidden may grow it)")  # fmt: skip
     t.add_argument("--target", choices=("position", "orientation", "both"), default="both")
     t.add_argument("--repeats", type=int, help="random splits (default 3)")
     t.add_argument("--weights", type=Path,
