@@ -5,11 +5,11 @@ Usage: python benchmarks/bench_fusion.py CNN.csv MARKERS.csv [--gate MM DEG]...
 Both files are `simtwo-bridge evaluate`'s predictions-DATASET.csv, of a CNN model and of a
 marker baseline (e.g. `analytic`) on the same dataset. A marker method answers only where
 markers decode, and can be wrong where few corners are seen; the CNN always answers. For
-each gate (position mm, heading °), an image whose marker pose lies within the gate of the
-CNN's takes the marker method's x, y and keeps the CNN's θ; every other image keeps the
-CNN's pose. Printed: MAE and RMSE of x, y (mm) and θ (°) over all the CNN's images, for the
-CNN alone (the baseline of the ratios), for each gate, and for the marker method and the
-CNN alone over the images the marker method answered.
+each gate (position mm, heading °), `estimator.fusion.fuse_poses`: an image whose marker
+pose lies within the gate of the CNN's takes the marker method's x, y and keeps the CNN's
+θ; every other image keeps the CNN's pose. Printed: MAE and RMSE of x, y (mm) and θ (°)
+over all the CNN's images, for the CNN alone (the baseline of the ratios), for each gate,
+and for the marker method and the CNN alone over the images the marker method answered.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.fusion import fuse_poses
 from estimator.metrics import PoseMetrics, pose_metrics
 
 POSE = ("x_m", "y_m", "theta_rad")
@@ -44,18 +45,11 @@ def fuse(
     gate_deg: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """True and fused poses over the CNN's images, and how many took the markers' x, y."""
-    true, fused, taken = [], [], 0
-    for name, (t, p) in cnn.items():
-        pose = p.copy()
-        if name in markers:
-            m = markers[name][1]
-            turn = np.degrees(np.angle(np.exp(1j * (m[2] - p[2]))))
-            if np.hypot(*(m[:2] - p[:2])) <= gate_m and abs(turn) <= gate_deg:
-                pose[:2] = m[:2]
-                taken += 1
-        true.append(t)
-        fused.append(pose)
-    return np.array(true), np.array(fused), taken
+    names = list(cnn)
+    true = np.array([cnn[n][0] for n in names])
+    seen = np.array([markers[n][1] if n in markers else np.full(3, np.nan) for n in names])
+    fused, taken = fuse_poses(np.array([cnn[n][1] for n in names]), seen, gate_m, gate_deg)
+    return true, fused, int(taken.sum())
 
 
 def _cells(m: PoseMetrics, base: PoseMetrics | None) -> str:

@@ -26,6 +26,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="model directory (simtwo-bridge train; default: the model shipped "
                    "with the bundled scene), a baseline directory (simtwo-bridge compare) or "
                    "analytic (the scene's markers)")  # fmt: skip
+    s.add_argument("--fuse-markers", action="store_true",
+                   help="take the position from the scene's markers (the analytic method) "
+                   "where they agree with the CNN's, within 5 cm and 5° "
+                   "(docs/estimator.md)")  # fmt: skip
     s.add_argument("--scene", type=Path, default=None,
                    help="scene folder or scene.xml to render poses in (default: the bundled "
                    "scene)")  # fmt: skip
@@ -100,7 +104,8 @@ def _serve(args: argparse.Namespace) -> int:
     endpoints = endpoints_from_args(args)
     args.model = args.model or BUNDLED_MODEL
     service = PoseService.open(args.model, args.scene, renderer=args.renderer,
-                               runtime=args.runtime, threads=args.threads)  # fmt: skip
+                               runtime=args.runtime, threads=args.threads,
+                               fuse_markers=args.fuse_markers)  # fmt: skip
     try:
         server = Server(service, endpoints, backlog=args.backlog, max_wait_ms=args.max_wait_ms)
     except Exception:

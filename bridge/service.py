@@ -73,14 +73,21 @@ class PoseService:
         renderer: str = "tiny",
         runtime: str = "onnx",
         threads: int | None = None,
+        fuse_markers: bool = False,
     ) -> PoseService:
         """Load `model` (a CNN model directory, a baseline directory, or ``analytic``:
         `estimator.baselines.load_estimator`) and `scene` (default: the bundled scene); warns
-        when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`."""
+        when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`.
+        fuse_markers: correct a CNN's positions with the scene's markers where they agree
+        (`estimator.fusion`)."""
         from estimator.baselines import load_estimator
 
         loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
         estimator = load_estimator(model, loaded, runtime, threads)
+        if fuse_markers:
+            from estimator.fusion import with_markers
+
+            estimator = with_markers(estimator, loaded)
         return cls(estimator, loaded, camera, renderer)
 
     def close(self) -> None:

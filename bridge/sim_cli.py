@@ -35,6 +35,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "the bundled scene), a baseline directory (simtwo-bridge compare) or "
                    "analytic: run with --estimator local; its test errors set the filter's "
                    "estimate noise either way")  # fmt: skip
+    s.add_argument("--fuse-markers", action="store_true",
+                   help="with --estimator local, take the position from the scene's markers "
+                   "where they agree with the CNN's (as serve --fuse-markers)")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",
@@ -75,6 +78,12 @@ def _sim(args: argparse.Namespace) -> int:
         if args.model is None:
             raise ValueError(f"--estimator local needs --model MODEL_DIR for {scene.folder}")
         estimator = load_estimator(args.model, scene, runtime="onnx")
+        if args.fuse_markers:
+            from estimator.fusion import with_markers
+
+            estimator = with_markers(estimator, scene)
+    elif args.fuse_markers:
+        raise ValueError("--fuse-markers fuses in this process: it needs --estimator local")
     if args.model is not None:
         from bridge.ekf import noise_for_model
         from estimator.modeldir import read_info

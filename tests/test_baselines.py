@@ -313,3 +313,88 @@ def test_the_sim_drives_with_the_analytic_baseline(tmp_path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["estimates_accepted"] > 10
     assert summary["errors"]["estimates"]["pos_mean"] < 0.02
+
+
+def test_fusing_takes_the_markers_position_only_where_they_agree() -> None:
+    from estimator.fusion import fuse_poses
+
+    cnn = np.array([[0.0, 0.0, math.radians(179.0)], [1.0, 1.0, 0.0], [0.5, 0.5, 0.0],
+                    [0.2, 0.2, 0.0]])  # fmt: skip
+    markers = np.array([
+        [0.03, -0.03, math.radians(-178.0)],  # 42 mm and 3° across ±180°: taken
+        [1.06, 1.0, 0.0],  # 60 mm off: not
+        [0.5, 0.51, math.radians(6.0)],  # 6° off: not
+        [np.nan, np.nan, np.nan],  # no marker pose
+    ])  # fmt: skip
+    fused, taken = fuse_poses(cnn, markers)
+    assert taken.tolist() == [True, False, False, False]
+    np.testing.assert_array_equal(fused[0], [0.03, -0.03, cnn[0, 2]])  # the CNN's heading
+    np.testing.assert_array_equal(fused[1:], cnn[1:])
+    assert fuse_poses(cnn, markers, gate_m=0.1, gate_deg=10.0)[1].tolist() == [1, 1, 1, 0]
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        fuse_poses(cnn, markers[:2])
+
+
+class _Cnn:
+    """A stand-in CNN estimator that answers one pose for every image."""
+
+    input_size = SIZE
+    attitude = "rest"
+    supersample = 1
+
+    def __init__(self, pose: Pose2D) -> None:
+        self.pose = pose
+        self.info: dict = {}
+
+    def predict(self, rgb: np.ndarray):
+        from estimator.estimate import Estimate
+
+        return Estimate(self.pose.x, self.pose.y, self.pose.theta, 2, False)
+
+    def predict_batch(self, images) -> np.ndarray:
+        return np.array([[self.pose.x, self.pose.y, self.pose.theta]] * len(images))
+
+
+def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -> None:
+    from estimator.fusion import FusedEstimator, with_markers
+
+    b = analytic(bundled, "rest")
+    p, rgb = POSES[0], renders[0]
+    seen = b.predict(rgb)
+    near = Pose2D(p.x + 0.02, p.y - 0.01, p.theta + 0.03)
+    est = FusedEstimator(_Cnn(near), b).predict(rgb)
+    assert (est.x, est.y, est.theta) == (seen.x, seen.y, near.theta)
+    assert (est.markers, est.ambiguous) == (2, False)  # the CNN estimator's own
+    far = Pose2D(p.x + 0.2, p.y, p.theta)
+    est = FusedEstimator(_Cnn(far), b).predict(rgb)
+    assert (est.x, est.y, est.theta) == (far.x, far.y, far.theta)
+    [pose] = FusedEstimator(_Cnn(near), b).predict_batch([rgb])
+    np.testing.assert_allclose(pose, [seen.x, seen.y, near.theta])
+    blank = np.full_like(rgb, 128)  # no marker: the CNN's pose
+    assert FusedEstimator(_Cnn(near), b).predict(blank).x == near.x
+    with pytest.raises(ValueError, match="stands as 'placed'"):
+        FusedEstimator(_Cnn(near), analytic(bundled, "placed"))
+    with pytest.raises(ValueError, match="needs a CNN model, not MarkerBaseline"):
+        with_markers(b, bundled)
+
+
+def test_the_bridge_serves_a_cnn_fused_with_the_markers(bundled, tmp_path, capsys) -> None:
+    from bridge.service import PoseService
+    from estimator.fusion import FusedEstimator
+    from estimator.inference import BUNDLED_MODEL
+
+    service = PoseService.open(BUNDLED_MODEL, fuse_markers=True)
+    try:
+        assert isinstance(service.estimator, FusedEstimator)
+        rgb = service.world.render(POSES[0])
+        est = service.estimator.predict(rgb)
+        assert not est.ambiguous
+        assert math.hypot(est.x - POSES[0].x, est.y - POSES[0].y) < 0.02
+    finally:
+        service.close()
+    with pytest.raises(ValueError, match="needs a CNN model"):
+        PoseService.open("analytic", fuse_markers=True)
+    out = tmp_path / "sim"
+    args = ["sim", "--fuse-markers", "--estimator", "udp://127.0.0.1:9", "--out", str(out)]
+    assert main(args) == 2
+    assert "it needs --estimator local" in capsys.readouterr().err
