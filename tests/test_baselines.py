@@ -228,13 +228,18 @@ def test_the_bridge_serves_the_analytic_baseline(bundled) -> None:
     from bridge.service import PoseService
 
     service = PoseService.open("analytic")
+    assert service.estimator.attitude == "rest"
+    # Poses are rendered in the mirror at the baseline's input size and estimated.
+    assert _served_error(service) < 0.02
+
+
+def _served_error(service) -> float:
+    """How far (m) `service`'s estimate of POSES[0], rendered in its mirror, is off; the
+    estimate must not be ambiguous. Closes the service."""
     try:
-        assert service.estimator.attitude == "rest"
-        # Poses are rendered in the mirror at the baseline's input size and estimated.
-        rgb = service.world.render(POSES[0])
-        est = service.estimator.predict(rgb)
+        est = service.estimator.predict(service.world.render(POSES[0]))
         assert not est.ambiguous
-        assert math.hypot(est.x - POSES[0].x, est.y - POSES[0].y) < 0.02
+        return math.hypot(est.x - POSES[0].x, est.y - POSES[0].y)
     finally:
         service.close()
 
@@ -384,14 +389,8 @@ def test_the_bridge_serves_a_cnn_fused_with_the_markers(bundled, tmp_path, capsy
     from estimator.inference import BUNDLED_MODEL
 
     service = PoseService.open(BUNDLED_MODEL, fuse_markers=True)
-    try:
-        assert isinstance(service.estimator, FusedEstimator)
-        rgb = service.world.render(POSES[0])
-        est = service.estimator.predict(rgb)
-        assert not est.ambiguous
-        assert math.hypot(est.x - POSES[0].x, est.y - POSES[0].y) < 0.02
-    finally:
-        service.close()
+    assert isinstance(service.estimator, FusedEstimator)
+    assert _served_error(service) < 0.02
     with pytest.raises(ValueError, match="needs a CNN model"):
         PoseService.open("analytic", fuse_markers=True)
     out = tmp_path / "sim"
