@@ -23,9 +23,9 @@ import numpy as np
 
 from estimator.fusion import fuse_poses
 from estimator.metrics import PoseMetrics, pose_metrics
+from estimator.report import PREDICTION_FIELDS
 
-POSE = ("x_m", "y_m", "theta_rad")
-PRED = ("pred_x_m", "pred_y_m", "pred_theta_rad")
+POSE, PRED = PREDICTION_FIELDS[1:4], PREDICTION_FIELDS[4:7]  # (x m, y m, θ rad) each
 
 
 def _read(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:

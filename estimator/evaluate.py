@@ -73,18 +73,28 @@ def evaluate_dataset(
     # Training cached the features of every image it could use, in manifest order: a part
     # of its split is read from that entry rather than computed again under a key of its own.
     key = trunk_key(loaded)
-    rule = loaded.info.get("dataset", {}).get("keep_ambiguous")
-    usable = [r.file for r in ds.training_rows(rule)]
-    at = {f: i for i, f in enumerate(usable)}
-    whole = cached_features(ds, usable, key) if held_out else None
-    if whole is not None and all(f in at for f in files):
-        feats = whole[np.array([at[f] for f in files])]
-    else:
+    feats = _from_training_cache(loaded, ds, files, key) if held_out else None
+    if feats is None:
         feats = trunk_features(ds, files, model.trunk, key, progress=progress)
     pred = predict_features(model.heads, feats, progress=progress)
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
                       part if held_out else None)  # fmt: skip
+
+
+def _from_training_cache(
+    loaded: LoadedModel, ds: Dataset, files: list[str], key: TrunkKey
+) -> np.ndarray | None:
+    """The trunk features of `files` read from the entry training cached for every image it
+    could use (by the model's own ambiguity rule, in manifest order); None where that entry
+    does not exist (a re-render) or lacks some of them."""
+    rule = loaded.info.get("dataset", {}).get("keep_ambiguous")
+    usable = [r.file for r in ds.training_rows(rule)]
+    whole = cached_features(ds, usable, key)
+    at = {f: i for i, f in enumerate(usable)}
+    if whole is None or not all(f in at for f in files):
+        return None
+    return whole[np.array([at[f] for f in files])]
 
 
 def scored_files(

@@ -19,6 +19,7 @@ from estimator.baselines import MarkerBaseline, analytic
 from estimator.estimate import Estimate
 from estimator.inference import PoseEstimator
 from scenes import Scene
+from scenes.transforms import wrap_angles
 
 GATE_M = 0.05  # how far (m) the markers' position may lie from the CNN's to be taken
 GATE_DEG = 5.0  # and how far their heading (°)
@@ -34,7 +35,7 @@ def fuse_poses(
     cnn, markers = np.atleast_2d(cnn).astype(float), np.atleast_2d(markers).astype(float)
     if cnn.shape != markers.shape or cnn.shape[1:] != (3,):
         raise ValueError(f"poses of shape (N, 3) expected, got {cnn.shape} and {markers.shape}")
-    turn = np.degrees(np.abs(np.angle(np.exp(1j * (markers[:, 2] - cnn[:, 2])))))
+    turn = np.degrees(np.abs(wrap_angles(markers[:, 2] - cnn[:, 2])))
     apart = np.hypot(markers[:, 0] - cnn[:, 0], markers[:, 1] - cnn[:, 1])
     with np.errstate(invalid="ignore"):  # NaN rows compare False: the CNN's pose stays
         taken = (apart <= gate_m) & (turn <= gate_deg)
@@ -68,23 +69,28 @@ class FusedEstimator:
         self.attitude = cnn.attitude
         self.supersample = cnn.supersample
 
-    def _marker_pose(self, rgb: np.ndarray) -> np.ndarray:
+    def _marker_pose(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
+        """The markers' pose of the image (NaN where none) and how many markers it shows."""
         rgb = np.asarray(rgb)
-        return self.markers.locate(self.markers.sightings(rgb), (rgb.shape[1], rgb.shape[0]))
+        seen = self.markers.sightings(rgb)
+        return self.markers.locate(seen, (rgb.shape[1], rgb.shape[0])), len({s.id for s in seen})
 
     def predict_batch(self, images: list[np.ndarray] | np.ndarray) -> np.ndarray:
         """Poses (N, 3) of (x m, y m, θ rad) for N RGB images."""
         cnn = self.cnn.predict_batch(images)
-        seen = np.array([self._marker_pose(im) for im in images])
+        seen = np.array([self._marker_pose(im)[0] for im in images])
         return fuse_poses(cnn, seen, self.gate_m, self.gate_deg)[0]
 
     def predict(self, rgb: np.ndarray) -> Estimate:
         """The CNN's estimate of the robot that saw `rgb`, its x, y the markers' where they
-        agree (markers counted and ambiguity flagged as the CNN's estimator does)."""
-        est = self.cnn.predict(rgb)
-        cnn = np.array([[est.x, est.y, est.theta]])
-        [(x, y, _)], _ = fuse_poses(cnn, self._marker_pose(rgb)[None], self.gate_m, self.gate_deg)
-        return Estimate(float(x), float(y), est.theta, est.markers, est.ambiguous)
+        agree. The markers are decoded once, for the pose and for the count; sub-pixel corner
+        refinement does not change which decode, so the count and the ambiguity flag are the
+        CNN estimator's."""
+        pose, markers = self._marker_pose(rgb)
+        fused, _ = fuse_poses(self.cnn.predict_batch([rgb]), pose[None], self.gate_m,
+                              self.gate_deg)  # fmt: skip
+        x, y, theta = fused[0]
+        return Estimate(float(x), float(y), float(theta), markers, markers == 0)
 
 
 def with_markers(estimator: Any, scene: Scene) -> FusedEstimator:

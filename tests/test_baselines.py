@@ -26,6 +26,7 @@ from estimator.dataset import open_dataset
 from estimator.perturb import perturb_all, shifted_markers, standard
 from estimator.pnp import camera_in_world, camera_mount, robot_pose
 from scenes import Pose2D
+from scenes.markers import aruco_detector, decoded_ids
 
 SIZE = (224, 168)
 # Poses where the camera sees floor markers up close, and one facing a wall's markers.
@@ -351,11 +352,6 @@ class _Cnn:
         self.pose = pose
         self.info: dict = {}
 
-    def predict(self, rgb: np.ndarray):
-        from estimator.estimate import Estimate
-
-        return Estimate(self.pose.x, self.pose.y, self.pose.theta, 2, False)
-
     def predict_batch(self, images) -> np.ndarray:
         return np.array([[self.pose.x, self.pose.y, self.pose.theta]] * len(images))
 
@@ -369,14 +365,17 @@ def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -
     near = Pose2D(p.x + 0.02, p.y - 0.01, p.theta + 0.03)
     est = FusedEstimator(_Cnn(near), b).predict(rgb)
     assert (est.x, est.y, est.theta) == (seen.x, seen.y, near.theta)
-    assert (est.markers, est.ambiguous) == (2, False)  # the CNN estimator's own
+    # Counted as the CNN's estimator counts them (the default detector), decoded once here.
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    assert est.markers == len(decoded_ids(gray, aruco_detector())) > 0 and not est.ambiguous
     far = Pose2D(p.x + 0.2, p.y, p.theta)
     est = FusedEstimator(_Cnn(far), b).predict(rgb)
     assert (est.x, est.y, est.theta) == (far.x, far.y, far.theta)
     [pose] = FusedEstimator(_Cnn(near), b).predict_batch([rgb])
     np.testing.assert_allclose(pose, [seen.x, seen.y, near.theta])
-    blank = np.full_like(rgb, 128)  # no marker: the CNN's pose
-    assert FusedEstimator(_Cnn(near), b).predict(blank).x == near.x
+    blank = np.full_like(rgb, 128)  # no marker: the CNN's pose, flagged ambiguous
+    est = FusedEstimator(_Cnn(near), b).predict(blank)
+    assert (est.x, est.markers, est.ambiguous) == (near.x, 0, True)
     with pytest.raises(ValueError, match="stands as 'placed'"):
         FusedEstimator(_Cnn(near), analytic(bundled, "placed"))
     with pytest.raises(ValueError, match="needs a CNN model, not MarkerBaseline"):
