@@ -3,7 +3,7 @@ along the bundled scene's routes.
 
 Usage: python benchmarks/bench_sim.py [--model MODEL_DIR] [--seconds S] [--starts N]
                                       [--noise-scale K] [--slip V] [--relocalize N]
-                                      [--routes FILE ...]
+                                      [--routes FILE ...] [--fuse-markers]
 
 Real-time factor: simulated seconds per wall-clock second of the AGV driving at constant
 voltages (physics and control loop only), then rendering the camera every control period at
@@ -23,7 +23,9 @@ test errors alone say. --slip V makes the encoders the filter reads slip as a re
 (`bridge.drive.SlippingEncoders`: variance V m² per metre rolled, per wheel; 1e-4 is
 `FilterNoise.slip`), seeded per start: the sim's own odometry is almost exact. --relocalize N
 sets how many gated-out estimates in a row that agree relocalize the filter (0: never).
-Prints Markdown tables.
+--fuse-markers: the estimates are the model's fused with the analytic marker method
+(`estimator.fusion`, as sim --fuse-markers gives them); the filter's noise is still the
+model's, times --noise-scale. Prints Markdown tables.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from bridge.ekf import FilterNoise, noise_for_model
 from bridge.route import load_route
 from bridge.sim import Sim
 from bridge.sim_cli import ROUTES, error_cells
+from estimator.fusion import with_markers
 from estimator.inference import BUNDLED_MODEL, PoseEstimator
 from scenes.transforms import rotation
 
@@ -131,6 +134,8 @@ def main() -> None:
                     help="outliers in a row that relocalize the filter (0: never)")  # fmt: skip
     ap.add_argument("--routes", type=Path, nargs="+", default=None,
                     help="route files to drive (default: the scene's routes/)")  # fmt: skip
+    ap.add_argument("--fuse-markers", action="store_true",
+                    help="estimates fused with the analytic marker method")  # fmt: skip
     args = ap.parse_args()
     if args.starts < 1:
         ap.error(f"--starts {args.starts}: expected at least 1")
@@ -142,13 +147,16 @@ def main() -> None:
         ap.error(f"--relocalize {args.relocalize}: expected a count >= 0 (0: never)")
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx")
+    if args.fuse_markers:
+        estimator = with_markers(estimator, scene)
     size = estimator.input_size
     if args.attitude:
         print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}")
         _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
         return
-    print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}, "
-          f"estimate noise ×{args.noise_scale:g}, odometry slip {args.slip:g} m²/m, "
+    print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}"
+          f"{' fused with the markers' * args.fuse_markers}, estimate noise "
+          f"×{args.noise_scale:g}, odometry slip {args.slip:g} m²/m, "
           f"relocalize after {args.relocalize or 'never'}\n")  # fmt: skip
     print("| loop | real-time factor |\n|---|--:|")
     rows = [

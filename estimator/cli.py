@@ -152,6 +152,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    help="on the training dataset (or a re-render of its poses), which part of "
                    "the model's split to score: train shows how closely it fits what it "
                    "learnt (default test)")  # fmt: skip
+    e.add_argument("--fuse-markers", action="store_true",
+                   help="score the model's positions replaced by the analytic marker method's "
+                   "where they agree, as serve --fuse-markers answers")  # fmt: skip
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.set_defaults(func=_evaluate)
 
@@ -192,6 +195,9 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--robust-images", type=int, default=300, metavar="N",
                    help="first-split test images to perturb, drawn at random "
                    "(default 300)")  # fmt: skip
+    c.add_argument("--fuse-markers", action="store_true",
+                   help="also score each --model fused with the analytic marker method, as "
+                   "serve --fuse-markers answers")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bars")
     c.set_defaults(func=_compare)
 
@@ -284,7 +290,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     evals, content = evaluate(
         args.model, args.datasets, args.out, keep_ambiguous=args.keep_ambiguous,
-        progress=not args.quiet, part=args.part,
+        progress=not args.quiet, part=args.part, fuse_markers=args.fuse_markers,
     )  # fmt: skip
     if args.json:
         print(json.dumps(content, indent=1))
@@ -300,6 +306,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                   f"({share:.1%}); metrics over those")  # fmt: skip
         else:
             print(f"{e.name}: {len(e.files)} {'all ' * (e.part is None)}{part}")
+        if e.fused is not None:
+            print(f"  fused: {e.fused} of them took the markers' x, y")
     if len(evals) == 1:
         print(table1(summaries[evals[0].name], f"{evals[0].name}", format="text"))
     else:
@@ -343,7 +351,8 @@ def _compare(args: argparse.Namespace) -> int:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
     compare(args.dataset, args.heldout, args.model, args.out, repeats=args.repeats,
             seed=args.seed, trees=args.trees, route=args.route,
-            robust_images=args.robust_images, progress=not args.quiet)  # fmt: skip
+            robust_images=args.robust_images, fuse_markers=args.fuse_markers,
+            progress=not args.quiet)  # fmt: skip
     text = (args.out / "comparison.md").read_text()
     print(text.split("\n## ")[0].rstrip())
     print(f"\nwrote {args.out}/comparison.md, comparison.json, robustness.png")

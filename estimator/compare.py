@@ -113,12 +113,19 @@ def compare(
     trees: int = 100,
     route: str | Path | None = None,
     robust_images: int = ROBUST_IMAGES,
+    fuse_markers: bool = False,
     progress: bool = True,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Run the comparison and write comparison.md, comparison.json, robustness.png and the
-    first split's baselines (analytic/, marker-map/, forest/) into `out`. Returns the JSON."""
+    first split's baselines (analytic/, marker-map/, forest/) into `out`. Returns the JSON.
+    `fuse_markers`: each CNN model is also scored fused with the analytic marker method
+    (`estimator.fusion`), as a method of its own."""
     import scenes
+    from estimator.fusion import with_markers
+
+    if fuse_markers and not models:
+        raise ValueError("fusing with the markers needs a CNN model (--model)")
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -134,6 +141,8 @@ def compare(
     seen = observe(ds.folder, files, progress, "markers")
     cnns = [_load_cnn(m, scene) for m in models]
     tests = _test_parts(ds, files, cnns, repeats, seed)
+    if fuse_markers:  # what runs is the CNN's graph: the markers add no weights
+        cnns += [(f"{name} + markers", with_markers(est, scene), mb) for name, est, mb in cnns]
     result_rows: dict[str, Row] = {}
     first: dict[str, np.ndarray] = {}  # first split's predictions per method
     baselines: list[Method] = []  # the first split's

@@ -27,6 +27,8 @@ from estimator.train import predict_features
 
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
+# and for the images whose position a fused estimate took from the markers (`estimator.fusion`)
+FUSED = "fused (images whose x, y the markers gave, within the fusion gate of the CNN's)"
 
 
 @dataclass
@@ -41,6 +43,7 @@ class Evaluation:
     pred: np.ndarray
     metrics: PoseMetrics
     part: str | None = None  # which part of the model's split (PARTS), None for all images
+    fused: int | None = None  # fused with the markers: how many images took their x, y
 
 
 def trunk_key(loaded: LoadedModel) -> TrunkKey:
@@ -60,9 +63,11 @@ def evaluate_dataset(
     keep_ambiguous: bool | None = None,
     progress: bool = True,
     part: str = "test",
+    fuse_markers: bool = False,
 ) -> Evaluation:
     """The model's poses on a dataset's images, against their labels; `part` as in
-    `scored_files`."""
+    `scored_files`. `fuse_markers`: the poses the model fused with the analytic marker method
+    of the dataset's scene would give, as `estimator.fusion.FusedEstimator` serves them."""
     ds = open_dataset(dataset)
     files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous, part)
     if not files:
@@ -77,9 +82,28 @@ def evaluate_dataset(
     if feats is None:
         feats = trunk_features(ds, files, model.trunk, key, progress=progress)
     pred = predict_features(model.heads, feats, progress=progress)
+    fused = None
+    if fuse_markers:
+        pred, taken = _fused(loaded, ds, files, pred, progress)
+        fused = int(taken.sum())
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
-                      part if held_out else None)  # fmt: skip
+                      part if held_out else None, fused)  # fmt: skip
+
+
+def _fused(
+    loaded: LoadedModel, ds: Dataset, files: list[str], pred: np.ndarray, progress: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """The model's poses `pred` of `files`, fused with the markers decoded in each stored image
+    (`fusion.fuse_poses`), and which took the markers' x, y. The marker method stands the
+    camera as the model's training renders did, as the served fused estimator does."""
+    import scenes
+    from estimator.fusion import fuse_poses
+
+    markers = analytic(scenes.load(ds.info["scene"]["path"]), loaded.attitude)
+    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    seen = markers.locate_all(observe(ds.folder, files, progress), size)
+    return fuse_poses(pred, seen)
 
 
 def _from_training_cache(
@@ -205,15 +229,19 @@ def evaluate(
     keep_ambiguous: bool | None = None,
     progress: bool = True,
     part: str = "test",
+    fuse_markers: bool = False,
 ) -> tuple[list[Evaluation], dict]:
-    """Evaluate the model in `model_dir` on each dataset (`part` as in `scored_files`); write
-    report.md, metrics.json, plots and each dataset's per-image poses
-    (`report.PREDICTIONS_CSV`) into `out` (default MODEL_DIR/eval-<first dataset>, with
-    -<part> appended for a part other than test). Returns the evaluations and the
-    metrics.json content."""
+    """Evaluate the model in `model_dir` on each dataset (`part` as in `scored_files`;
+    `fuse_markers` as in `evaluate_dataset`); write report.md, metrics.json, plots and each
+    dataset's per-image poses (`report.PREDICTIONS_CSV`) into `out` (default
+    MODEL_DIR/eval-<first dataset>, with -<part> appended for a part other than test, then
+    -fused when fused). Returns the evaluations and the metrics.json content."""
     answered: dict[str, float] = {}
     if is_baseline(model_dir) and part != "test":
         raise ValueError(f"{model_dir}: a marker baseline is scored on test images only")
+    if is_baseline(model_dir) and fuse_markers:
+        raise ValueError(f"{model_dir}: fusing with the markers needs a CNN model, not a "
+                         "marker baseline")  # fmt: skip
     if is_baseline(model_dir):
         evals = []
         for d in datasets:
@@ -222,12 +250,11 @@ def evaluate(
             evals.append(e)
     else:
         loaded = load_model(model_dir)
-        evals = [
-            evaluate_dataset(loaded, d, keep_ambiguous=keep_ambiguous, progress=progress, part=part)
-            for d in datasets
-        ]
+        opts = {"keep_ambiguous": keep_ambiguous, "progress": progress, "part": part}
+        evals = [evaluate_dataset(loaded, d, fuse_markers=fuse_markers, **opts) for d in datasets]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")
-    suffix = "" if part == "test" else f"-{part}"  # a part's report beside the test one
+    # a part's or a fused report beside the test one
+    suffix = ("" if part == "test" else f"-{part}") + ("-fused" if fuse_markers else "")
     out = Path(out) if out else default / f"eval-{evals[0].name}{suffix}"
     summaries = {e.name: summarize([e.metrics]) for e in evals}
     info = {
@@ -239,6 +266,8 @@ def evaluate(
         info["part"] = {e.name: e.part or "all images" for e in evals}
     if answered:
         info[ANSWERED] = answered
+    if fuse_markers:
+        info[FUSED] = {e.name: e.fused for e in evals}
     content = report.metrics_json(summaries, info)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
@@ -252,7 +281,7 @@ def evaluate(
     first = evals[0]
     report.write_report(
         out,
-        f"{Path(model_dir).name} evaluated",
+        f"{Path(model_dir).name}{' fused with the markers' * fuse_markers} evaluated",
         summaries,
         info,
         first.true,

@@ -38,9 +38,7 @@ class PoseEstimator:
         self.model = loaded.model
         self.info = loaded.info
         self.input_size = loaded.input_size
-        # How the robot stood in the training renders ("rest" or "placed", `scenes.World`):
-        # renders made for this model must match.
-        self.attitude = loaded.info.get("dataset", {}).get("attitude", "placed")
+        self.attitude = loaded.attitude
         # Samples per pixel along each axis of those renders (`scenes.World`): likewise.
         self.supersample = loaded.info.get("dataset", {}).get("supersample", 1)
         self.runtime = runtime

@@ -57,6 +57,12 @@ class LoadedModel:
         w, h = self.info["network"]["input_size"]
         return int(w), int(h)
 
+    @property
+    def attitude(self) -> str:
+        """How the robot stood in the training renders ("rest" or "placed", `scenes.World`):
+        renders and marker poses made for this model must match."""
+        return str(self.info.get("dataset", {}).get("attitude", "placed"))
+
 
 def network_info(
     backbone: str,

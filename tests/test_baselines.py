@@ -287,7 +287,8 @@ def test_shifted_markers_move_within_their_plane(bundled) -> None:
 def test_compare_runs_every_method_on_the_same_images(marked, model_dir, tmp_path, capsys):
     out = tmp_path / "cmp"
     args = ["compare", str(marked), str(marked), "--model", str(model_dir), "--out", str(out),
-            "--repeats", "2", "--trees", "10", "--robust-images", "12", "--quiet"]  # fmt: skip
+            "--repeats", "2", "--trees", "10", "--robust-images", "12", "--quiet",
+            "--fuse-markers"]  # fmt: skip
     assert main(args) == 0
     printed = capsys.readouterr().out
     assert "| analytic (joint) | measured | 2 |" in printed
@@ -298,8 +299,11 @@ def test_compare_runs_every_method_on_the_same_images(marked, model_dir, tmp_pat
     for name in ("analytic (joint)", "marker-map (joint)", "forest"):
         assert rows[name]["splits"] == 2 and len(rows[name]["answered"]) == 2
         assert rows[name]["ms"] > 0 and rows[name]["mb"] > 0
-    [cnn] = [n for n in rows if n.startswith("CNN, default preset")]
-    assert rows[cnn]["splits"] == 1 and rows[cnn]["answered"] == [1.0]
+    cnn, fused = sorted(n for n in rows if n.startswith("CNN, default preset"))
+    assert fused == f"{cnn} + markers"
+    for name in (cnn, fused):  # the fused CNN answers every image too, at the CNN's size
+        assert rows[name]["splits"] == 1 and rows[name]["answered"] == [1.0]
+        assert rows[name]["mb"] == rows[cnn]["mb"]
     assert content["common"]["images"] <= content["splits"][0]
     robust = content["robustness"]
     assert next(iter(robust)) == "clean" and "JPEG q=1" in robust
@@ -396,3 +400,44 @@ def test_the_bridge_serves_a_cnn_fused_with_the_markers(bundled, tmp_path, capsy
     args = ["sim", "--fuse-markers", "--estimator", "udp://127.0.0.1:9", "--out", str(out)]
     assert main(args) == 2
     assert "it needs --estimator local" in capsys.readouterr().err
+
+
+def _predicted(folder: Path, name: str) -> dict[str, np.ndarray]:
+    """Each image's predicted pose (x m, y m, θ rad) in an evaluation's predictions CSV."""
+    import csv
+
+    from estimator.report import PREDICTIONS_CSV
+
+    cols = ("pred_x_m", "pred_y_m", "pred_theta_rad")
+    with open(folder / PREDICTIONS_CSV.format(name), newline="") as f:
+        return {r["file"]: np.array([float(r[c]) for c in cols]) for r in csv.DictReader(f)}
+
+
+def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) -> None:
+    import shutil
+
+    from estimator.evaluate import FUSED, evaluate
+    from estimator.fusion import fuse_poses
+    from estimator.inference import BUNDLED_MODEL
+
+    model = shutil.copytree(BUNDLED_MODEL, tmp_path / "model")
+    for name, args in {"cnn": [str(model)], "markers": ["analytic"]}.items():
+        assert main(["evaluate", *args, str(marked), "--quiet", "--out", str(tmp_path / name)]) == 0
+    assert main(["evaluate", str(model), str(marked), "--quiet", "--fuse-markers"]) == 0
+    printed = capsys.readouterr().out
+    folder = model / f"eval-{marked.name}-fused"  # by default beside the test report
+    cnn, seen = (_predicted(tmp_path / n, marked.name) for n in ("cnn", "markers"))
+    fused = _predicted(folder, marked.name)
+    files = sorted(cnn)
+    assert sorted(fused) == files  # every image is answered, as by the CNN alone
+    none = np.full(3, np.nan)
+    want, taken = fuse_poses(np.array([cnn[f] for f in files]),
+                             np.array([seen.get(f, none) for f in files]))  # fmt: skip
+    np.testing.assert_allclose([fused[f] for f in files], want, atol=1e-8)
+    assert taken.sum() > 0
+    content = json.loads((folder / "metrics.json").read_text())
+    assert content["runs_info"][FUSED] == {marked.name: int(taken.sum())}
+    assert f"fused: {int(taken.sum())} of them took the markers' x, y" in printed
+    assert "model fused with the markers evaluated" in (folder / "report.md").read_text()
+    with pytest.raises(ValueError, match="needs a CNN model, not a marker baseline"):
+        evaluate("analytic", [marked], tmp_path / "no", fuse_markers=True, progress=False)
