@@ -1,15 +1,19 @@
-"""A CNN's positions replaced by a marker method's where that answers and agrees with it.
+"""A CNN's poses fused with a marker method's where that answers and agrees with it.
 
-Usage: python benchmarks/bench_fusion.py CNN.csv MARKERS.csv [--gate MM DEG]...
+Usage: python benchmarks/bench_fusion.py CNN.csv MARKERS.csv [--model MODEL_DIR]
+                                         [--gate MM DEG]... [--weights POSITION HEADING]...
 
 Both files are `simtwo-bridge evaluate`'s predictions-DATASET.csv, of a CNN model and of a
 marker baseline (e.g. `analytic`) on the same dataset. A marker method answers only where
-markers decode, and can be wrong where few corners are seen; the CNN always answers. For
-each gate (position mm, heading °), `estimator.fusion.fuse_poses`: an image whose marker
-pose lies within the gate of the CNN's takes the marker method's x, y and keeps the CNN's
-θ; every other image keeps the CNN's pose. Printed: MAE and RMSE of x, y (mm) and θ (°)
-over all the CNN's images, for the CNN alone (the baseline of the ratios), for each gate,
-and for the marker method and the CNN alone over the images the marker method answered.
+markers decode, and can be wrong where few corners are seen; the CNN always answers.
+`estimator.fusion.fuse_poses`: an image whose marker pose lies within the gate (position
+mm, heading °) of the CNN's is the weighted mean of the two poses; every other image keeps
+the CNN's pose. The weights are the markers' (position, heading): those `fusion_weights`
+gives the CNN of --model (default: the bundled one), which must be the model of CNN.csv,
+for each gate, then each --weights pair at the default gate. Printed: MAE and RMSE of x,
+y (mm) and θ (°) over all the CNN's images, for the CNN alone (the baseline of the ratios),
+for each fusion, and for the marker method and the CNN alone over the images the marker
+method answered.
 """
 
 from __future__ import annotations
@@ -21,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.fusion import fuse_poses
+from estimator.fusion import GATE_DEG, GATE_M, fuse_poses, fusion_weights
+from estimator.inference import BUNDLED_MODEL
 from estimator.metrics import PoseMetrics, pose_metrics
+from estimator.modeldir import read_info
 from estimator.report import PREDICTION_FIELDS
 
 POSE, PRED = PREDICTION_FIELDS[1:4], PREDICTION_FIELDS[4:7]  # (x m, y m, θ rad) each
@@ -41,14 +47,16 @@ def _read(path: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 def fuse(
     cnn: dict[str, tuple[np.ndarray, np.ndarray]],
     markers: dict[str, tuple[np.ndarray, np.ndarray]],
+    weights: tuple[float, float],
     gate_m: float,
     gate_deg: float,
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """True and fused poses over the CNN's images, and how many took the markers' x, y."""
+    """True and fused poses over the CNN's images, and how many were fused."""
     names = list(cnn)
     true = np.array([cnn[n][0] for n in names])
     seen = np.array([markers[n][1] if n in markers else np.full(3, np.nan) for n in names])
-    fused, taken = fuse_poses(np.array([cnn[n][1] for n in names]), seen, gate_m, gate_deg)
+    pred = np.array([cnn[n][1] for n in names])
+    fused, taken = fuse_poses(pred, seen, weights, gate_m, gate_deg)
     return true, fused, int(taken.sum())
 
 
@@ -69,20 +77,30 @@ def main() -> None:
     ap.add_argument("--gate", type=float, nargs=2, action="append", metavar=("MM", "DEG"),
                     help="agreement gate; repeat for several (default 20 5, 50 5, 100 10, "
                     "and no gate)")  # fmt: skip
+    ap.add_argument("--model", type=Path, default=BUNDLED_MODEL,
+                    help="the CNN's model directory, for its fusion weights")  # fmt: skip
+    ap.add_argument("--weights", type=float, nargs=2, action="append", default=[],
+                    metavar=("POSITION", "HEADING"),
+                    help="markers' weights to try at the default gate; repeat")  # fmt: skip
     args = ap.parse_args()
     cnn, markers = _read(args.cnn), _read(args.markers)
     gates = args.gate or [[20, 5], [50, 5], [100, 10], [np.inf, 180]]
+    own = fusion_weights(read_info(args.model).get("metrics", {}))
     true = np.array([t for t, _ in cnn.values()])
     base = pose_metrics(true, np.array([p for _, p in cnn.values()]))
-    print(f"{datetime.date.today()}; {len(cnn)} images, {len(markers)} answered by the markers\n")
-    print("| poses | markers' x, y taken | MAE x [mm] | MAE y [mm] | MAE θ [°] | RMSE x [mm] "
+    print(f"{datetime.date.today()}; {len(cnn)} images, {len(markers)} answered by the markers; "
+          f"{args.model}'s weights {own[0]:.3f} (position), {own[1]:.3f} (heading)\n")  # fmt: skip
+    print("| poses | fused | MAE x [mm] | MAE y [mm] | MAE θ [°] | RMSE x [mm] "
           "| RMSE y [mm] | RMSE θ [°] | MAE ratio to the CNN x / y / θ |")  # fmt: skip
     print("|---|--:|--:|--:|--:|--:|--:|--:|--:|")
     print(f"| CNN alone | 0 | {_cells(base, None)}")
-    for mm, deg in gates:
-        t, fused, taken = fuse(cnn, markers, mm / 1e3, deg)
+    runs = [(own, mm, deg) for mm, deg in gates]
+    runs += [(tuple(w), GATE_M * 1e3, GATE_DEG) for w in args.weights]
+    for weights, mm, deg in runs:
+        t, fused, taken = fuse(cnn, markers, weights, mm / 1e3, deg)
         label = "any distance" if not np.isfinite(mm) else f"within {mm:g} mm and {deg:g}°"
-        print(f"| fused, {label} | {taken} | {_cells(pose_metrics(t, fused), base)}")
+        print(f"| fused, weights {weights[0]:.2f} / {weights[1]:.2f}, {label} | {taken} | "
+              f"{_cells(pose_metrics(t, fused), base)}")  # fmt: skip
     answered = [f for f in markers if f in cnn]
     alone = pose_metrics(np.array([markers[f][0] for f in answered]),
                          np.array([markers[f][1] for f in answered]))  # fmt: skip

@@ -153,7 +153,7 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    "the model's split to score: train shows how closely it fits what it "
                    "learnt (default test)")  # fmt: skip
     e.add_argument("--fuse-markers", action="store_true",
-                   help="score the model's positions replaced by the analytic marker method's "
+                   help="score the model's poses fused with the analytic marker method's "
                    "where they agree, as serve --fuse-markers answers")  # fmt: skip
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.set_defaults(func=_evaluate)
@@ -307,7 +307,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         else:
             print(f"{e.name}: {len(e.files)} {'all ' * (e.part is None)}{part}")
         if e.fused is not None:
-            print(f"  fused: {e.fused} of them took the markers' x, y")
+            print(f"  fused: {e.fused} of them averaged with the markers' pose")
     if len(evals) == 1:
         print(table1(summaries[evals[0].name], f"{evals[0].name}", format="text"))
     else:

@@ -28,7 +28,7 @@ from estimator.train import predict_features
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
 # and for the images whose position a fused estimate took from the markers (`estimator.fusion`)
-FUSED = "fused (images whose x, y the markers gave, within the fusion gate of the CNN's)"
+FUSED = "fused (images whose pose was averaged with the markers', within the gate of the CNN's)"
 
 
 @dataclass
@@ -43,7 +43,7 @@ class Evaluation:
     pred: np.ndarray
     metrics: PoseMetrics
     part: str | None = None  # which part of the model's split (PARTS), None for all images
-    fused: int | None = None  # fused with the markers: how many images took their x, y
+    fused: int | None = None  # fused with the markers: how many images were
 
 
 def trunk_key(loaded: LoadedModel) -> TrunkKey:
@@ -95,15 +95,18 @@ def _fused(
     loaded: LoadedModel, ds: Dataset, files: list[str], pred: np.ndarray, progress: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """The model's poses `pred` of `files`, fused with the markers decoded in each stored image
-    (`fusion.fuse_poses`), and which took the markers' x, y. The marker method stands the
-    camera as the model's training renders did, as the served fused estimator does."""
+    (`fusion.fuse_poses`, with the model's `fusion_weights`), and which fused them. The marker
+    method stands the camera as the model's training renders did, as the served fused
+    estimator does."""
     import scenes
-    from estimator.fusion import fuse_poses
+    from estimator.fusion import fuse_poses, fusion_weights
+
+    weights = fusion_weights(loaded.info.get("metrics", {}))
 
     markers = analytic(scenes.load(ds.info["scene"]["path"]), loaded.attitude)
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
     seen = markers.locate_all(observe(ds.folder, files, progress), size)
-    return fuse_poses(pred, seen)
+    return fuse_poses(pred, seen, weights)
 
 
 def _from_training_cache(

@@ -325,42 +325,74 @@ def test_the_sim_drives_with_the_analytic_baseline(tmp_path) -> None:
     assert summary["errors"]["estimates"]["pos_mean"] < 0.02
 
 
-def test_fusing_takes_the_markers_position_only_where_they_agree() -> None:
+def test_fusing_averages_the_poses_only_where_they_agree() -> None:
     from estimator.fusion import fuse_poses
 
     cnn = np.array([[0.0, 0.0, math.radians(179.0)], [1.0, 1.0, 0.0], [0.5, 0.5, 0.0],
                     [0.2, 0.2, 0.0]])  # fmt: skip
     markers = np.array([
-        [0.03, -0.03, math.radians(-178.0)],  # 42 mm and 3° across ±180°: taken
+        [0.03, -0.03, math.radians(-178.0)],  # 42 mm and 3° across ±180°: fused
         [1.06, 1.0, 0.0],  # 60 mm off: not
         [0.5, 0.51, math.radians(6.0)],  # 6° off: not
         [np.nan, np.nan, np.nan],  # no marker pose
     ])  # fmt: skip
-    fused, taken = fuse_poses(cnn, markers)
+    fused, taken = fuse_poses(cnn, markers, (0.5, 0.25))
     assert taken.tolist() == [True, False, False, False]
-    np.testing.assert_array_equal(fused[0], [0.03, -0.03, cnn[0, 2]])  # the CNN's heading
+    # Halfway in position; a quarter of the 3° from 179° to −178°, across ±180°: 179.75°.
+    np.testing.assert_allclose(fused[0], [0.015, -0.015, math.radians(179.75)], atol=1e-12)
     np.testing.assert_array_equal(fused[1:], cnn[1:])
-    assert fuse_poses(cnn, markers, gate_m=0.1, gate_deg=10.0)[1].tolist() == [1, 1, 1, 0]
+    whole = fuse_poses(cnn, markers, (1.0, 1.0))[0][0]  # the markers' pose itself
+    np.testing.assert_allclose(whole, markers[0], atol=1e-12)
+    wide = fuse_poses(cnn, markers, (1.0, 0.0), gate_m=0.1, gate_deg=10.0)
+    assert wide[1].tolist() == [1, 1, 1, 0]
+    np.testing.assert_allclose(wide[0][:3, :2], markers[:3, :2])  # x, y theirs, θ the CNN's
+    np.testing.assert_array_equal(wide[0][:, 2], cnn[:, 2])
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
-        fuse_poses(cnn, markers[:2])
+        fuse_poses(cnn, markers[:2], (0.5, 0.5))
+    with pytest.raises(ValueError, match=r"each expected in \[0, 1\]"):
+        fuse_poses(cnn, markers, (1.5, 0.5))
+
+
+def _errors(xy: float, theta: float) -> dict:
+    """model.json ``metrics`` with MAEs of x and y `xy` (m) and of θ `theta` (°)."""
+    return {"mean": {"x": {"mae": xy}, "y": {"mae": xy}, "theta": {"mae": theta}}}
+
+
+def test_fusion_weights_are_inverse_variance() -> None:
+    from estimator.fusion import MARKER_MAE_DEG, MARKER_MAE_M, fusion_weights
+
+    # As precise as the markers: half each. Twice as far off: the markers weigh 4 / 5.
+    assert fusion_weights(_errors(MARKER_MAE_M, MARKER_MAE_DEG)) == pytest.approx((0.5, 0.5))
+    assert fusion_weights(_errors(2 * MARKER_MAE_M, MARKER_MAE_DEG / 2)) == pytest.approx(
+        (0.8, 0.2)
+    )
+    x_and_y = {"mean": {"x": {"mae": 0.002}, "y": {"mae": 0.006}, "theta": {"mae": 1.0}}}
+    assert fusion_weights(x_and_y)[0] == pytest.approx(0.004**2 / (0.004**2 + MARKER_MAE_M**2))
+    with pytest.raises(ValueError, match="needs the model's test errors"):
+        fusion_weights({})
+    with pytest.raises(ValueError, match="needs a model of the whole pose"):
+        fusion_weights(_errors(0.005, math.nan))  # a position-only model
 
 
 class _Cnn:
-    """A stand-in CNN estimator that answers one pose for every image."""
+    """A stand-in CNN estimator that answers one pose for every image, its test errors
+    those of the markers (so that a fused pose is the mean of the two)."""
 
     input_size = SIZE
     attitude = "rest"
     supersample = 1
 
     def __init__(self, pose: Pose2D) -> None:
+        from estimator.fusion import MARKER_MAE_DEG, MARKER_MAE_M
+
         self.pose = pose
-        self.info: dict = {}
+        self.info: dict = {"metrics": _errors(MARKER_MAE_M, MARKER_MAE_DEG)}
 
     def predict_batch(self, images) -> np.ndarray:
         return np.array([[self.pose.x, self.pose.y, self.pose.theta]] * len(images))
 
 
-def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -> None:
+def test_the_fused_estimator_refines_a_cnn_with_the_markers(bundled, renders) -> None:
     from estimator.fusion import FusedEstimator, with_markers
 
     b = analytic(bundled, "rest")
@@ -368,7 +400,9 @@ def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -
     seen = b.predict(rgb)
     near = Pose2D(p.x + 0.02, p.y - 0.01, p.theta + 0.03)
     est = FusedEstimator(_Cnn(near), b).predict(rgb)
-    assert (est.x, est.y, est.theta) == (seen.x, seen.y, near.theta)
+    mean = [(seen.x + near.x) / 2, (seen.y + near.y) / 2,
+            near.theta + math.remainder(seen.theta - near.theta, math.tau) / 2]  # fmt: skip
+    np.testing.assert_allclose([est.x, est.y, est.theta], mean, atol=1e-12)
     # Counted as the CNN's estimator counts them (the default detector), decoded once here.
     gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
     assert est.markers == len(decoded_ids(gray, aruco_detector())) > 0 and not est.ambiguous
@@ -376,7 +410,7 @@ def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -
     est = FusedEstimator(_Cnn(far), b).predict(rgb)
     assert (est.x, est.y, est.theta) == (far.x, far.y, far.theta)
     [pose] = FusedEstimator(_Cnn(near), b).predict_batch([rgb])
-    np.testing.assert_allclose(pose, [seen.x, seen.y, near.theta])
+    np.testing.assert_allclose(pose, mean, atol=1e-12)
     blank = np.full_like(rgb, 128)  # no marker: the CNN's pose, flagged ambiguous
     est = FusedEstimator(_Cnn(near), b).predict(blank)
     assert (est.x, est.markers, est.ambiguous) == (near.x, 0, True)
@@ -384,6 +418,10 @@ def test_the_fused_estimator_corrects_a_cnn_with_the_markers(bundled, renders) -
         FusedEstimator(_Cnn(near), analytic(bundled, "placed"))
     with pytest.raises(ValueError, match="needs a CNN model, not MarkerBaseline"):
         with_markers(b, bundled)
+    untested = _Cnn(near)
+    untested.info = {}
+    with pytest.raises(ValueError, match="needs the model's test errors"):
+        FusedEstimator(untested, b)
 
 
 def test_the_bridge_serves_a_cnn_fused_with_the_markers(bundled, tmp_path, capsys) -> None:
@@ -417,8 +455,9 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     import shutil
 
     from estimator.evaluate import FUSED, evaluate
-    from estimator.fusion import fuse_poses
+    from estimator.fusion import fuse_poses, fusion_weights
     from estimator.inference import BUNDLED_MODEL
+    from estimator.modeldir import read_info
 
     model = shutil.copytree(BUNDLED_MODEL, tmp_path / "model")
     for name, args in {"cnn": [str(model)], "markers": ["analytic"]}.items():
@@ -431,13 +470,14 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     files = sorted(cnn)
     assert sorted(fused) == files  # every image is answered, as by the CNN alone
     none = np.full(3, np.nan)
+    weights = fusion_weights(read_info(model)["metrics"])
     want, taken = fuse_poses(np.array([cnn[f] for f in files]),
-                             np.array([seen.get(f, none) for f in files]))  # fmt: skip
+                             np.array([seen.get(f, none) for f in files]), weights)  # fmt: skip
     np.testing.assert_allclose([fused[f] for f in files], want, atol=1e-8)
     assert taken.sum() > 0
     content = json.loads((folder / "metrics.json").read_text())
     assert content["runs_info"][FUSED] == {marked.name: int(taken.sum())}
-    assert f"fused: {int(taken.sum())} of them took the markers' x, y" in printed
+    assert f"fused: {int(taken.sum())} of them averaged with the markers' pose" in printed
     assert "model fused with the markers evaluated" in (folder / "report.md").read_text()
     with pytest.raises(ValueError, match="needs a CNN model, not a marker baseline"):
         evaluate("analytic", [marked], tmp_path / "no", fuse_markers=True, progress=False)
