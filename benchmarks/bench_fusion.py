@@ -83,6 +83,9 @@ def main() -> None:
                     metavar=("POSITION", "HEADING"),
                     help="markers' weights to try at the default gate; repeat")  # fmt: skip
     args = ap.parse_args()
+    for w in args.weights:
+        if not all(0 <= v <= 1 for v in w):
+            ap.error(f"--weights {w[0]:g} {w[1]:g}: each expected in [0, 1]")
     cnn, markers = _read(args.cnn), _read(args.markers)
     gates = args.gate or [[20, 5], [50, 5], [100, 10], [np.inf, 180]]
     own = fusion_weights(read_info(args.model).get("metrics", {}))

@@ -27,8 +27,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "with the bundled scene), a baseline directory (simtwo-bridge compare) or "
                    "analytic (the scene's markers)")  # fmt: skip
     s.add_argument("--fuse-markers", action="store_true",
-                   help="take the position from the scene's markers (the analytic method) "
-                   "where they agree with the CNN's, within 5 cm and 5° "
+                   help="average the CNN's pose with the scene's markers' (the analytic "
+                   "method), weighted by their precisions, where they agree within 5 cm and 5° "
                    "(docs/estimator.md)")  # fmt: skip
     s.add_argument("--scene", type=Path, default=None,
                    help="scene folder or scene.xml to render poses in (default: the bundled "

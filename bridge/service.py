@@ -78,7 +78,7 @@ class PoseService:
         """Load `model` (a CNN model directory, a baseline directory, or ``analytic``:
         `estimator.baselines.load_estimator`) and `scene` (default: the bundled scene); warns
         when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`.
-        fuse_markers: correct a CNN's positions with the scene's markers where they agree
+        fuse_markers: average a CNN's pose with the scene's markers' where they agree
         (`estimator.fusion`)."""
         from estimator.baselines import load_estimator
 

@@ -36,8 +36,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "analytic: run with --estimator local; its test errors set the filter's "
                    "estimate noise either way")  # fmt: skip
     s.add_argument("--fuse-markers", action="store_true",
-                   help="with --estimator local, take the position from the scene's markers "
-                   "where they agree with the CNN's (as serve --fuse-markers)")  # fmt: skip
+                   help="with --estimator local, average the CNN's pose with the scene's "
+                   "markers' where they agree (as serve --fuse-markers)")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",

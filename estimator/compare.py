@@ -138,11 +138,13 @@ def compare(
     files = [r.file for r in rows]
     poses = np.array([(r.x, r.y, r.theta) for r in rows])
     log(f"{ds.folder}: {len(files)} usable images, {size[0]}×{size[1]}, robot {attitude}")
-    seen = observe(ds.folder, files, progress, "markers")
     cnns = [_load_cnn(m, scene) for m in models]
+    # What runs fused is the CNN's graph: the markers add nothing to its size.
+    fused = [(f"{name} + markers", with_markers(est, scene), mb) for name, est, mb in cnns
+             if fuse_markers]  # fmt: skip
+    seen = observe(ds.folder, files, progress, "markers")
     tests = _test_parts(ds, files, cnns, repeats, seed)
-    if fuse_markers:  # what runs is the CNN's graph: the markers add no weights
-        cnns += [(f"{name} + markers", with_markers(est, scene), mb) for name, est, mb in cnns]
+    cnns += fused
     result_rows: dict[str, Row] = {}
     first: dict[str, np.ndarray] = {}  # first split's predictions per method
     baselines: list[Method] = []  # the first split's

@@ -27,7 +27,7 @@ from estimator.train import predict_features
 
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"
-# and for the images whose position a fused estimate took from the markers (`estimator.fusion`)
+# and for the images whose pose a fused estimate averaged with the markers' (`estimator.fusion`)
 FUSED = "fused (images whose pose was averaged with the markers', within the gate of the CNN's)"
 
 
@@ -253,6 +253,10 @@ def evaluate(
             evals.append(e)
     else:
         loaded = load_model(model_dir)
+        if fuse_markers:  # refuse a model fusion has no weights for before any work
+            from estimator.fusion import fusion_weights
+
+            fusion_weights(loaded.info.get("metrics", {}))
         opts = {"keep_ambiguous": keep_ambiguous, "progress": progress, "part": part}
         evals = [evaluate_dataset(loaded, d, fuse_markers=fuse_markers, **opts) for d in datasets]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")

@@ -7,7 +7,7 @@ all but uncorrelated (docs/benchmarks.md, "The CNN's pose averaged with the mark
 where the markers' pose lies within a gate of the CNN's, in position and in heading, the
 estimate is the two poses' weighted mean, each weighted by the inverse of its method's
 squared error (`fusion_weights`); elsewhere it is the CNN's own. On the whole field that
-gives 4.2 / 3.7 mm and 0.72° off the grid; on the 10 cm B1 square, where the CNN is the
+gives 4.2 / 3.8 mm and 0.72° off the grid; on the 10 cm B1 square, where the CNN is the
 more precise, the markers weigh less and still gain.
 """
 
@@ -76,8 +76,8 @@ def fuse_poses(
         taken = (apart <= gate_m) & (np.degrees(np.abs(turn)) <= gate_deg)
     fused = cnn.copy()
     fused[taken, :2] += w_xy * (markers[taken, :2] - cnn[taken, :2])
-    # Within the gate the two headings are less than π apart, so moving along the shorter
-    # arc is the weighted mean on the circle.
+    # Within the gate the two headings are a few degrees apart, where moving along the shorter
+    # arc is, to well under 0.01°, the weighted circular mean.
     fused[taken, 2] = wrap_angles(cnn[taken, 2] + w_theta * turn[taken])
     return fused, taken
 

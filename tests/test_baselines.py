@@ -481,3 +481,9 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     assert "model fused with the markers evaluated" in (folder / "report.md").read_text()
     with pytest.raises(ValueError, match="needs a CNN model, not a marker baseline"):
         evaluate("analytic", [marked], tmp_path / "no", fuse_markers=True, progress=False)
+    # A model without the test errors its weights come from is refused.
+    info = json.loads((model / "model.json").read_text())
+    del info["metrics"]
+    (model / "model.json").write_text(json.dumps(info))
+    with pytest.raises(ValueError, match="needs the model's test errors"):
+        evaluate(model, [marked], tmp_path / "no", fuse_markers=True, progress=False)
