@@ -1,6 +1,7 @@
 """Inference time per image and model size: the paper's preset against the default, same run.
 
 Usage: python benchmarks/bench_inference.py [--repeats N] [--threads T] [--model DIR ...]
+                                             [--fuse-markers]
 
 Builds both architectures as `simtwo-bridge train` does (VGG16 with random weights: the
 weights do not change the arithmetic) and times, at batch 1 on one camera image:
@@ -10,7 +11,10 @@ for the paper preset as this project builds it (one VGG16 pass shared by both he
 the paper ran it (two separate VGG16 models, one per target), and for the default. Sizes are
 those of the state_dict as saved in weights.pt. `--model DIR` adds trained model directories,
 each also run in onnxruntime (as `simtwo-bridge serve` runs it; size: model.onnx).
-Prints a Markdown table for docs/benchmarks.md.
+`--fuse-markers` also times, for each such model in onnxruntime, a whole served estimate
+(`predict`: the pose and the marker count) on renders of the bundled scene that show
+markers, alone and fused with the analytic marker method (`estimator.fusion`): decoding,
+PnP and the weighted mean. Prints a Markdown table for docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ from estimator.inference import PoseEstimator, time_inference
 from estimator.modeldir import LoadedModel, build_model, network_info
 from estimator.network import frozen
 from estimator.train import PRESET_CONFIGS
+
+SERVED_RENDERS = 20  # --fuse-markers: random poses rendered to time a served estimate on
 
 
 def _net(preset: str) -> tuple[dict, tuple[int, int]]:
@@ -61,11 +67,40 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(times) * 1000
 
 
+def _served(est: PoseEstimator, folder: str, repeats: int, mb: float) -> list[tuple]:
+    """Rows timing `est.predict` on renders of random free poses of the bundled scene (as
+    `collect --random`, seeded), alone and fused with the scene's analytic marker method."""
+    import scenes
+    from estimator.freespace import free_space
+    from estimator.fusion import with_markers
+    from estimator.sampling import make_spec, poses
+
+    scene = scenes.load(scenes.BUNDLED_SCENE)
+    space = free_space(scene, scene.camera.robot)
+    jobs = poses(make_spec(space, random=SERVED_RENDERS, seed=5), space)
+    w, h = est.input_size
+    with scenes.World(scene, width=w, height=h, attitude=est.attitude,
+                      supersample=est.supersample) as world:  # fmt: skip
+        images = [world.render(scenes.Pose2D(j.x, j.y, j.theta)) for j in jobs]
+    fused = with_markers(est, scene)
+    rows = []
+    for name, e in (("served estimate", est), ("fused with the markers", fused)):
+        seen = sum(e.predict(im).markers > 0 for im in images)  # and a warm-up
+        ms = statistics.median(
+            _median_ms(partial(e.predict, im), max(1, repeats // len(images))) for im in images
+        )
+        rows.append((f"{folder}, onnxruntime, {name} ({seen} of {len(images)} renders show "
+                     "markers)", f"{w}×{h}", math.nan, ms, mb))  # fmt: skip
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=30)
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--model", action="append", default=[], help="a trained model directory")
+    ap.add_argument("--fuse-markers", action="store_true",
+                    help="also time each --model's served estimate alone and fused")  # fmt: skip
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -102,6 +137,8 @@ def main() -> None:
         pose_ms = _median_ms(partial(fast.predict_batch, images[:1]), args.repeats)
         onnx_mb = (Path(folder) / ONNX_FILE).stat().st_size / 1e6
         rows.append((f"{folder}, onnxruntime", f"{w}×{h}", math.nan, pose_ms, onnx_mb))
+        if args.fuse_markers:
+            rows += _served(fast, folder, args.repeats, onnx_mb)
     base = rows[1]  # the paper as it ran
     print(
         f"{datetime.date.today()}, {platform.machine()}, {torch.get_num_threads()} torch "
