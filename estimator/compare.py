@@ -140,8 +140,11 @@ def compare(
     log(f"{ds.folder}: {len(files)} usable images, {size[0]}×{size[1]}, robot {attitude}")
     cnns = [_load_cnn(m, scene) for m in models]
     # What runs fused is the CNN's graph: the markers add nothing to its size.
-    fused = [(f"{name} + markers", with_markers(est, scene), mb) for name, est, mb in cnns
-             if fuse_markers]  # fmt: skip
+    fused = (
+        [(f"{n} + markers", with_markers(e, scene), mb) for n, e, mb in cnns]
+        if fuse_markers
+        else []
+    )
     seen = observe(ds.folder, files, progress, "markers")
     tests = _test_parts(ds, files, cnns, repeats, seed)
     cnns += fused

@@ -68,6 +68,10 @@ def evaluate_dataset(
     """The model's poses on a dataset's images, against their labels; `part` as in
     `scored_files`. `fuse_markers`: the poses the model fused with the analytic marker method
     of the dataset's scene would give, as `estimator.fusion.FusedEstimator` serves them."""
+    if fuse_markers:  # before any work: a model fusion has no weights for is refused
+        from estimator.fusion import fusion_weights
+
+        weights = fusion_weights(loaded.info.get("metrics", {}))
     ds = open_dataset(dataset)
     files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous, part)
     if not files:
@@ -84,7 +88,7 @@ def evaluate_dataset(
     pred = predict_features(model.heads, feats, progress=progress)
     fused = None
     if fuse_markers:
-        pred, taken = _fused(loaded, ds, files, pred, progress)
+        pred, taken = _fused(loaded, ds, files, pred, weights, progress)
         fused = int(taken.sum())
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
@@ -92,18 +96,20 @@ def evaluate_dataset(
 
 
 def _fused(
-    loaded: LoadedModel, ds: Dataset, files: list[str], pred: np.ndarray, progress: bool
+    loaded: LoadedModel,
+    ds: Dataset,
+    files: list[str],
+    pred: np.ndarray,
+    weights: tuple[float, float],
+    progress: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The model's poses `pred` of `files`, fused with the markers decoded in each stored image
     (`fusion.fuse_poses`, with the model's `fusion_weights`), and which fused them. The marker
     method stands the camera as the model's training renders did, as the served fused
     estimator does."""
-    import scenes
-    from estimator.fusion import fuse_poses, fusion_weights
+    from estimator.fusion import fuse_poses
 
-    weights = fusion_weights(loaded.info.get("metrics", {}))
-
-    markers = analytic(scenes.load(ds.info["scene"]["path"]), loaded.attitude)
+    markers = _dataset_analytic(ds, loaded.attitude)
     size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
     seen = markers.locate_all(observe(ds.folder, files, progress), size)
     return fuse_poses(pred, seen, weights)
@@ -190,12 +196,13 @@ def scored_files(
     return kept, True
 
 
-def _dataset_analytic(dataset: str | Path):
-    """The analytic baseline of a dataset's scene, its robot standing as in the dataset."""
+def _dataset_analytic(ds: Dataset, attitude: str | None = None):
+    """The analytic baseline of a dataset's scene, its camera standing as `attitude` (default:
+    as the robot stands in the dataset)."""
     import scenes
 
-    ds = open_dataset(dataset)
-    return analytic(scenes.load(ds.info["scene"]["path"]), ds.info.get("attitude", "placed"))
+    attitude = attitude or ds.info.get("attitude", "placed")
+    return analytic(scenes.load(ds.info["scene"]["path"]), attitude)
 
 
 def evaluate_baseline(
@@ -248,15 +255,12 @@ def evaluate(
     if is_baseline(model_dir):
         evals = []
         for d in datasets:
-            b = _dataset_analytic(d) if str(model_dir) == "analytic" else load_estimator(model_dir)
+            analytic_ = str(model_dir) == "analytic"
+            b = _dataset_analytic(open_dataset(d)) if analytic_ else load_estimator(model_dir)
             e, answered[Path(d).name] = evaluate_baseline(b, model_dir, d, keep_ambiguous, progress)
             evals.append(e)
     else:
         loaded = load_model(model_dir)
-        if fuse_markers:  # refuse a model fusion has no weights for before any work
-            from estimator.fusion import fusion_weights
-
-            fusion_weights(loaded.info.get("metrics", {}))
         opts = {"keep_ambiguous": keep_ambiguous, "progress": progress, "part": part}
         evals = [evaluate_dataset(loaded, d, fuse_markers=fuse_markers, **opts) for d in datasets]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")

@@ -39,7 +39,8 @@ class PoseEstimator:
         self.info = loaded.info
         self.input_size = loaded.input_size
         self.attitude = loaded.attitude
-        # Samples per pixel along each axis of those renders (`scenes.World`): likewise.
+        # Samples per pixel along each axis of the training renders (`scenes.World`): renders
+        # made for this model must match.
         self.supersample = loaded.info.get("dataset", {}).get("supersample", 1)
         self.runtime = runtime
         self._detector = aruco_detector()
