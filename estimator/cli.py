@@ -119,6 +119,10 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    help="hidden units of the spatial or pooled head (default 256, or the --init "
                    "model's); with --init, a wider head than its model's (--reduce too) "
                    "grows, keeping what it computes")  # fmt: skip
+    t.add_argument("--skip", type=int, metavar="CHANNELS",
+                   help="channels the spatial head also reduces the backbone's stride-16 map to, "
+                   "beside the last map (default 0: none, or the --init model's); with --init, "
+                   "a model without it gains it, keeping what it computes")  # fmt: skip
     t.add_argument("--loss", choices=options.LOSSES, help="training loss (default: the preset's)")
     t.add_argument("--dropout", type=float, metavar="P",
                    help="the head's dropout probability (default: the preset's, 0.2 paper, 0 "
@@ -230,7 +234,8 @@ def _train(args: argparse.Namespace) -> int:
             raise ValueError("--init takes the preset and head of its model: leave out "
                              "--preset and --head")  # fmt: skip
         config = init_config(args.init, **overrides)
-        if args.reduce is not None or args.hidden is not None:  # checked against the model's
+        sizes = (args.reduce, args.hidden, args.skip)
+        if any(v is not None for v in sizes):  # checked against the model's
             config = init_config(args.init, **overrides, head=_sized(config.head, args))
     else:
         config = resolve_config(args.preset or "default", **overrides)
@@ -252,13 +257,17 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _sized(head: HeadSpec, args: argparse.Namespace) -> HeadSpec:
-    """`head` with the --reduce and --hidden given; ValueError for one it has no use for."""
+    """`head` with the --reduce, --hidden and --skip given; ValueError for one it has no use
+    for."""
     if args.hidden is not None and head.kind == "paper":
         raise ValueError("--hidden: the paper's head has fixed layers (4096, 4096, 1072)")
     if args.reduce is not None and head.kind != "spatial":
         raise ValueError(f"--reduce: only the spatial head reduces channels, not {head.kind}")
+    if args.skip and head.kind != "spatial":
+        raise ValueError(f"--skip: only the spatial head takes the stride-16 map, not {head.kind}")
     return replace(head, reduce=head.reduce if args.reduce is None else args.reduce,
-                   hidden=head.hidden if args.hidden is None else args.hidden)  # fmt: skip
+                   hidden=head.hidden if args.hidden is None else args.hidden,
+                   skip=head.skip if args.skip is None else args.skip)  # fmt: skip
 
 
 @contextlib.contextmanager

@@ -26,12 +26,18 @@ class HeadSpec:
     0.2 in the paper preset, then a linear output: the paper's Fig. 5), ``spatial`` (a 1×1
     convolution to `reduce` channels keeps the map's layout, then one hidden layer of
     `hidden`), ``pooled`` (global average pooling, then one hidden layer).
+
+    skip: channels a spatial head also reduces the backbone's stride-16 map to (a 1×1
+    convolution of its own), flattened beside the main map's before the hidden layer; 0 for
+    none. The stride-16 map has 4× the cells of the last one, so the head sees where a marker
+    lies to half the cell (`network.SKIP_TAIL_BLOCKS`).
     """
 
     kind: str = "spatial"
     reduce: int = 64
     hidden: int = 256
     dropout: float = 0.0  # the paper's head uses 0.2; on frozen features 0 measured better
+    skip: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in HEADS:
@@ -42,6 +48,11 @@ class HeadSpec:
                              "whole numbers of at least 1")  # fmt: skip
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout {self.dropout}: expected a probability in [0, 1)")
+        if not (isinstance(self.skip, int) and self.skip >= 0):
+            raise ValueError(f"head skip {self.skip!r}: expected a whole number of 0 or more")
+        if self.skip and self.kind != "spatial":
+            raise ValueError(f"head skip {self.skip}: only the spatial head takes the "
+                             f"stride-16 map, not {self.kind}")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -105,8 +116,36 @@ class TargetCoding:
         return torch.where(theta <= -math.pi, theta + 2 * math.pi, theta)
 
 
-def build_head(spec: HeadSpec, in_shape: tuple[int, int, int], outputs: int) -> nn.Module:
-    """A head for feature maps of shape `in_shape` = (C, h, w) with `outputs` outputs."""
+def _reducer(channels: int, reduce: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(channels, reduce, kernel_size=1),
+        nn.BatchNorm2d(reduce),
+        nn.ReLU(inplace=True),
+        nn.Flatten(),
+    )
+
+
+class SkipHead(nn.Module):
+    """A spatial head fed two maps: the last one (`main`) and the stride-16 one (`side`),
+    each reduced by its own 1×1 convolution, flattened and concatenated (main first) in
+    front of the hidden layer (`mlp`)."""
+
+    def __init__(self, main: nn.Sequential, side: nn.Sequential, mlp: nn.Sequential) -> None:
+        super().__init__()
+        self.main, self.side, self.mlp = main, side, mlp
+
+    def forward(self, x: torch.Tensor, side: torch.Tensor) -> torch.Tensor:
+        return self.mlp(torch.cat([self.main(x), self.side(side)], dim=1))
+
+
+def build_head(
+    spec: HeadSpec,
+    in_shape: tuple[int, int, int],
+    outputs: int,
+    skip_shape: tuple[int, int, int] | None = None,
+) -> nn.Module:
+    """A head for feature maps of shape `in_shape` = (C, h, w) with `outputs` outputs; with
+    `spec.skip`, a `SkipHead` also taking the stride-16 map of shape `skip_shape`."""
     c, h, w = in_shape
     if spec.kind == "paper":
         layers: list[nn.Module] = [nn.Flatten()]
@@ -118,17 +157,23 @@ def build_head(spec: HeadSpec, in_shape: tuple[int, int, int], outputs: int) -> 
         layers.append(nn.Linear(width, outputs))
         return nn.Sequential(*layers)
     if spec.kind == "spatial":
-        return nn.Sequential(
-            nn.Conv2d(c, spec.reduce, kernel_size=1),
-            nn.BatchNorm2d(spec.reduce),
-            nn.ReLU(inplace=True),
-            nn.Flatten(),
+        width = spec.reduce * h * w
+        if spec.skip:
+            if skip_shape is None:
+                raise ValueError("a head with skip needs the stride-16 map's shape")
+            sc, sh, sw = skip_shape
+            width += spec.skip * sh * sw
+        mlp = [
             nn.Dropout(spec.dropout),
-            nn.Linear(spec.reduce * h * w, spec.hidden),
+            nn.Linear(width, spec.hidden),
             nn.ReLU(inplace=True),
             nn.Dropout(spec.dropout),
             nn.Linear(spec.hidden, outputs),
-        )
+        ]
+        if spec.skip:
+            return SkipHead(_reducer(c, spec.reduce), _reducer(sc, spec.skip), nn.Sequential(*mlp))
+        # One Sequential, in the layer order model files without skip were saved in.
+        return nn.Sequential(*_reducer(c, spec.reduce), *mlp)
     return nn.Sequential(
         nn.AdaptiveAvgPool2d(1),
         nn.Flatten(),
@@ -142,8 +187,9 @@ def build_head(spec: HeadSpec, in_shape: tuple[int, int, int], outputs: int) -> 
 def widens(old: HeadSpec, new: HeadSpec) -> bool:
     """Whether `new` is `old` with more units (`widened_head` can grow one into the other):
     the same ``spatial`` or ``pooled`` kind, `reduce` (spatial) and `hidden` no smaller, one
-    of them larger. Dropout, which has no weights, is not compared."""
-    if new.kind != old.kind or new.kind not in ("spatial", "pooled"):
+    of them larger. Dropout, which has no weights, is not compared; heads with skip do not
+    grow (`with_skip` adds one)."""
+    if new.kind != old.kind or new.kind not in ("spatial", "pooled") or old.skip or new.skip:
         return False
     reduce_ok = new.kind == "pooled" or new.reduce >= old.reduce
     grows = new.hidden > old.hidden or (new.kind == "spatial" and new.reduce > old.reduce)
@@ -183,6 +229,34 @@ def widened_head(
     g_last.weight[:, :h0] = last.weight
     g_last.weight[:, h0:] = 0.0
     g_last.bias.copy_(last.bias)
+    return grown
+
+
+@torch.no_grad()
+def with_skip(
+    head: nn.Sequential,
+    new: HeadSpec,
+    in_shape: tuple[int, int, int],
+    skip_shape: tuple[int, int, int],
+) -> SkipHead:
+    """`new`'s `SkipHead` computing what `head` (a spatial head of `new`'s size without skip)
+    computes: its layers are copied, and the hidden layer's weights from the stride-16
+    map's channels start at zero, so a warm start may add the map and training begins where
+    the model was."""
+    grown = build_head(new, in_shape, head[-1].out_features, skip_shape)
+    assert isinstance(grown, SkipHead)
+    old = [*grown.main, *grown.mlp]
+    kinds = [type(m) for m in old], [type(m) for m in head]
+    if kinds[0] != kinds[1]:
+        raise ValueError(f"a head of {new} without skip does not match the model's")
+    for mine, theirs in zip(old, head, strict=True):
+        if isinstance(mine, nn.Linear) and mine is grown.mlp[1]:
+            n = theirs.in_features  # main map columns first, then the stride-16 map's
+            mine.weight[:, :n] = theirs.weight
+            mine.weight[:, n:] = 0.0
+            mine.bias.copy_(theirs.bias)
+        else:
+            mine.load_state_dict(theirs.state_dict())
     return grown
 
 

@@ -73,12 +73,15 @@ def network_info(
     targets: tuple[str, ...],
     joint: bool,
     feature_shape: tuple[int, int, int],
+    skip_shape: tuple[int, int, int] | None = None,
 ) -> dict[str, Any]:
     """The ``network`` section of model.json: what `build_model` needs to rebuild it.
 
-    input_size: (width, height) px; feature_shape: (C, h, w) of what the heads take.
+    input_size: (width, height) px; tail_blocks: backbone blocks after the frozen trunk;
+    feature_shape: (C, h, w) of what the heads take from the tail; skip_shape: that of the
+    stride-16 map, for a head with skip.
     """
-    return {
+    net = {
         "backbone": backbone,
         "preprocessing": BACKBONES[backbone].preprocessing,
         "input_size": list(input_size),
@@ -89,6 +92,9 @@ def network_info(
         "coding": asdict(coding),
         "feature_shape": list(feature_shape),
     }
+    if skip_shape is not None:  # (absent otherwise: earlier model files read as before)
+        net["skip_shape"] = list(skip_shape)
+    return net
 
 
 def build_model(net: dict[str, Any]) -> PoseModel:
@@ -106,6 +112,7 @@ def build_model(net: dict[str, Any]) -> PoseModel:
         tuple(net["targets"]),
         tuple(net["feature_shape"]),
         bool(net["joint"]),
+        tuple(net["skip_shape"]) if "skip_shape" in net else None,
     )
     return PoseModel(name, trunk, heads)
 

@@ -14,7 +14,12 @@ import torch.nn.functional as F
 from torch import nn
 
 from estimator.backbones import BACKBONES, EfficientNetLite0
-from estimator.heads import HeadSpec, TargetCoding, build_head, widened_head
+from estimator.heads import HeadSpec, TargetCoding, build_head, widened_head, with_skip
+
+# EfficientNet-Lite0's last 5 blocks follow its stride-16 map (the 112-channel stage's
+# output): a head with skip needs a trunk that ends there, so the tail holds those blocks,
+# trained or not.
+SKIP_TAIL_BLOCKS = 5
 
 
 class Trunk(nn.Module):
@@ -79,7 +84,8 @@ class PoseHeads(nn.Module):
     """Tail plus heads: trunk features → decoded targets.
 
     `joint` gives one head whose outputs are the position's then the orientation's; otherwise
-    one head per target (the paper's two separate models).
+    one head per target (the paper's two separate models). With `head.skip` the heads also
+    take the trunk features themselves, then the stride-16 map of shape `skip_shape`.
     """
 
     def __init__(
@@ -90,19 +96,24 @@ class PoseHeads(nn.Module):
         targets: tuple[str, ...],
         feature_shape: tuple[int, int, int],
         joint: bool,
+        skip_shape: tuple[int, int, int] | None = None,
     ) -> None:
         super().__init__()
+        if head.skip and tail.tail_blocks != SKIP_TAIL_BLOCKS:
+            raise ValueError(f"a head with skip takes the stride-16 map, which the trunk gives "
+                             f"with a tail of {SKIP_TAIL_BLOCKS} blocks, not "
+                             f"{tail.tail_blocks}")  # fmt: skip
         self.tail = tail
         self.coding = coding
         self.targets = targets
         self.joint = joint
         self.feature_shape = tuple(feature_shape)
+        self.skip_shape = tuple(skip_shape) if head.skip and skip_shape else None
         self.widths = [coding.outputs(t) for t in targets]
-        if joint:
-            self.heads = nn.ModuleDict({"joint": build_head(head, feature_shape, sum(self.widths))})
-        else:
-            pairs = zip(targets, self.widths, strict=True)
-            self.heads = nn.ModuleDict({t: build_head(head, feature_shape, w) for t, w in pairs})
+        names = ["joint"] if joint else list(targets)
+        widths = [sum(self.widths)] if joint else self.widths
+        self.heads = nn.ModuleDict({n: build_head(head, feature_shape, w, self.skip_shape)
+                                    for n, w in zip(names, widths, strict=True)})  # fmt: skip
 
     def widen(self, old: HeadSpec, new: HeadSpec) -> None:
         """Grow every head from `old` (the spec it was built with) to `new`, keeping what it
@@ -110,14 +121,25 @@ class PoseHeads(nn.Module):
         for name, head in self.heads.items():
             self.heads[name] = widened_head(head, old, new, self.feature_shape)
 
+    def add_skip(self, new: HeadSpec, skip_shape: tuple[int, int, int]) -> None:
+        """Give every head `new`'s skip, keeping what it computes (`with_skip`); the tail must
+        already end at the stride-16 map (`Tail.deepened` to `SKIP_TAIL_BLOCKS`)."""
+        if self.tail.tail_blocks != SKIP_TAIL_BLOCKS:
+            raise ValueError(f"skip needs a tail of {SKIP_TAIL_BLOCKS} blocks, not "
+                             f"{self.tail.tail_blocks}")  # fmt: skip
+        for name, head in self.heads.items():
+            self.heads[name] = with_skip(head, new, self.feature_shape, skip_shape)
+        self.skip_shape = tuple(skip_shape)
+
     def raw(self, features: torch.Tensor, only: str | None = None) -> dict[str, torch.Tensor]:
         """Coded outputs per target (training units), from trunk features."""
         f = self.tail(features)
+        side = (features,) if self.skip_shape else ()
         if self.joint:
-            parts = torch.split(self.heads["joint"](f), self.widths, dim=1)
+            parts = torch.split(self.heads["joint"](f, *side), self.widths, dim=1)
             return dict(zip(self.targets, parts, strict=True))
         targets = self.targets if only is None else (only,)
-        return {t: self.heads[t](f) for t in targets}
+        return {t: self.heads[t](f, *side) for t in targets}
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """Trunk features → (N, 3) poses (x m, y m, θ rad); absent targets are NaN."""

@@ -27,8 +27,8 @@ def final_model(result: TrainResult) -> PoseModel:
     """The first repetition's model as one network (trunk, trained tail, heads)."""
     rep = result.repetitions[0]
     backbone = result.trunk.backbone
-    k = result.config.tail_blocks
     heads = rep.heads
+    k = heads.tail.tail_blocks  # the trained blocks, and with skip the frozen ones before them
     if k:
         # Put the trained tail back into the backbone, so the saved network has one copy of
         # every layer: the trunk runs the front, the tail the (now trained) end.
@@ -39,7 +39,7 @@ def final_model(result: TrainResult) -> PoseModel:
         backbone._bn1.load_state_dict(heads.tail.bn.state_dict())
         shared = PoseHeads(
             Tail(backbone, k), result.config.head, heads.coding, heads.targets,
-            heads.feature_shape, heads.joint,
+            heads.feature_shape, heads.joint, heads.skip_shape,
         )  # fmt: skip
         shared.heads.load_state_dict(heads.heads.state_dict())
         heads = shared
@@ -56,8 +56,8 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     summary = summarize([r.metrics for r in result.repetitions])
     h = model.heads
     net = network_info(
-        cfg.backbone, result.key.input_size, cfg.tail_blocks, cfg.head, h.coding, h.targets,
-        h.joint, h.feature_shape,
+        cfg.backbone, result.key.input_size, cfg.cut_blocks, cfg.head, h.coding, h.targets,
+        h.joint, h.feature_shape, h.skip_shape,
     )  # fmt: skip
     info: dict[str, Any] = {
         "network": net,

@@ -25,7 +25,7 @@ from estimator.dataset import Dataset, open_dataset
 from estimator.features import TrunkKey, file_sha256, trunk_features
 from estimator.heads import HeadSpec, TargetCoding, head_spec_from_dict, widens
 from estimator.metrics import PoseMetrics, heading_errors, pose_metrics
-from estimator.network import PoseHeads, Tail, Trunk, frozen
+from estimator.network import SKIP_TAIL_BLOCKS, PoseHeads, Tail, Trunk, frozen
 from estimator.options import LOSSES, TARGETS
 
 
@@ -42,7 +42,8 @@ class TrainConfig:
     standardize: code positions by the training part's mean and standard deviation instead
     of `coding`'s fixed scale (measured: much faster convergence, see docs/benchmarks.md).
     tail_blocks: EfficientNet blocks trained with the heads (``--finetune``); 0 keeps the whole
-    backbone frozen.
+    backbone frozen. A head with skip cuts the trunk at the stride-16 map whatever this is
+    (`cut_blocks`): the blocks between that map and the trained ones stay frozen.
     augment: perturbed copies of every training image trained on besides the image itself
     (``--augment``; `perturb.augment`: brightness, contrast, blur, noise, occlusion, JPEG),
     their trunk features cached like the clean ones; validation and test images stay clean.
@@ -96,6 +97,18 @@ class TrainConfig:
             raise ValueError(f"weight_decay {self.weight_decay}: expected a finite 0 or more")
         if self.tail_blocks and not self.joint:
             raise ValueError("fine-tuning trains one shared tail: it needs a joint head")
+        if self.head.skip and (self.backbone != "efficientnet_lite0"
+                               or self.tail_blocks > SKIP_TAIL_BLOCKS):  # fmt: skip
+            raise ValueError(
+                f"head skip: the stride-16 map is efficientnet_lite0's, in front of "
+                f"its last {SKIP_TAIL_BLOCKS} blocks; fine-tune at most that many"
+            )
+
+    @property
+    def cut_blocks(self) -> int:
+        """Backbone blocks left out of the frozen trunk: the fine-tuned ones, or with skip the
+        blocks after the stride-16 map."""
+        return max(self.tail_blocks, SKIP_TAIL_BLOCKS) if self.head.skip else self.tail_blocks
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -222,39 +235,60 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
         mine = given.get(k)
         if k == "head" and mine is not None:  # dropout has no weights: it may change
             mine = replace(mine, dropout=base.head.dropout)
-            deeper = widens(base.head, mine)  # wider, like deeper, keeps what the model computes
+            # wider, like deeper, keeps what the model computes; so does an added skip
+            added = not base.head.skip and replace(mine, skip=0) == base.head
+            deeper = widens(base.head, mine) or added
         if k in given and mine != getattr(base, k) and not deeper:
             raise ValueError(f"{k} {given[k]!r} differs from the {getattr(base, k)!r} of "
                              f"{model_dir}, which --init starts from")  # fmt: skip
     return replace(base, **given, init=str(model_dir))
 
 
-def _warm_heads(config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module) -> PoseHeads:
+def _warm_heads(
+    config: TrainConfig, key: TrunkKey, backbone: torch.nn.Module, trunk_shape: tuple[int, ...]
+) -> PoseHeads:
     """The tail and heads of `config.init`, trainable, checked against this run's trunk.
 
     When this run fine-tunes more blocks than that model did, the blocks in front of its tail
     are `backbone`'s (ImageNet) ones: its tail's input is then their output, as it was. When
-    this run's head is wider (`heads.widens`), the heads grow, computing what they did."""
+    this run's head is wider (`heads.widens`), the heads grow, computing what they did; when
+    it adds skip, the tail reaches back to the stride-16 map the same way and the heads gain
+    its columns at zero (`heads.with_skip`)."""
     from estimator.modeldir import load_model
 
     loaded = load_model(config.init)
     theirs = loaded.info.get("trunk_key", {})
     k = int(theirs.get("tail_blocks", -1)) if isinstance(theirs, dict) else -1
-    if k < 0 or k > config.tail_blocks or theirs != replace(key, tail_blocks=k).to_dict():
+    if k < 0 or k > config.cut_blocks or theirs != replace(key, tail_blocks=k).to_dict():
         raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
                          f"({key.to_dict()}), so its heads do not fit these features")  # fmt: skip
     heads = copy.deepcopy(loaded.model.heads)
     for m in heads.modules():  # dropout has no weights: a warm start may change it
         if isinstance(m, torch.nn.Dropout):
             m.p = config.head.dropout
-    if config.tail_blocks > k:
-        heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.tail_blocks)
+    if config.cut_blocks > k:
+        heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.cut_blocks)
     theirs_head = head_spec_from_dict(loaded.info["network"]["head"])
     if widens(theirs_head, config.head):
         heads.widen(theirs_head, config.head)
+    if config.head.skip and not theirs_head.skip:
+        heads.add_skip(config.head, trunk_shape)
+    _set_trainable(heads, config.tail_blocks)
+    return heads
+
+
+def _set_trainable(heads: PoseHeads, trained: int) -> None:
+    """Gradients on for the heads and the tail's last `trained` blocks (and its head conv
+    when any train); off for the tail's blocks in front of them."""
     for p in heads.parameters():
         p.requires_grad_(True)
-    return heads
+    tail = heads.tail
+    if tail.tail_blocks > trained:
+        still = list(tail.blocks)[: tail.tail_blocks - trained]
+        if not trained:
+            still += [tail.conv_head, tail.bn]
+        for p in (p for m in still for p in m.parameters()):
+            p.requires_grad_(False)
 
 
 def train(
@@ -277,9 +311,9 @@ def train(
     poses = np.array([(r.x, r.y, r.theta) for r in rows], dtype=np.float64)
     wpath = weights_path(config)
     backbone = build_backbone(config.backbone, wpath)
-    trunk = frozen(Trunk(backbone, config.tail_blocks))
+    trunk = frozen(Trunk(backbone, config.cut_blocks))
     size = config.input_size or (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
-    key = TrunkKey(config.backbone, file_sha256(wpath), tuple(size), config.tail_blocks)
+    key = TrunkKey(config.backbone, file_sha256(wpath), tuple(size), config.cut_blocks)
     log(f"{ds.folder}: {len(rows)} images; features of {config.backbone}")
     feats = torch.from_numpy(np.array(trunk_features(ds, files, trunk, key, progress=progress)))
     shape = tuple(feats.shape[1:])
@@ -302,7 +336,7 @@ def train(
         torch.manual_seed(seed)
         if config.init is not None:
             # its coding too: the weights are fitted to it
-            heads = _warm_heads(config, key, backbone)
+            heads = _warm_heads(config, key, backbone, shape)
         else:
             heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]
@@ -413,14 +447,17 @@ def _fresh_heads(
 ) -> PoseHeads:
     """A randomly initialised tail (a copy of the backbone's end) and heads; `xy` (N, 2) m are
     the training part's positions, for the standardised coding."""
-    tail = Tail(copy.deepcopy(backbone) if config.tail_blocks else None, config.tail_blocks)
-    for p in tail.parameters():
-        p.requires_grad_(True)  # the copy of the frozen backbone had them off
+    k = config.cut_blocks
+    tail = Tail(copy.deepcopy(backbone) if k else None, k)
     feature_shape = _tail_output_shape(tail, trunk_shape)
     coding = config.coding
     if config.standardize:
         coding = TargetCoding.standardized(xy, config.coding.angle)
-    return PoseHeads(tail, config.head, coding, config.targets, feature_shape, config.joint)
+    skip_shape = tuple(trunk_shape) if config.head.skip else None
+    heads = PoseHeads(tail, config.head, coding, config.targets, feature_shape, config.joint,
+                      skip_shape)  # fmt: skip
+    _set_trainable(heads, config.tail_blocks)  # the copy of the frozen backbone had them off
+    return heads
 
 
 def split_indices(

@@ -23,11 +23,19 @@ from helpers import SIZE, collect_square
 
 import scenes
 from bridge.cli import main
-from estimator.backbones import BACKBONES, VGG16Features
+from estimator.backbones import BACKBONES, VGG16Features, load_efficientnet_lite0
 from estimator.dataset import open_dataset
 from estimator.evaluate import evaluate, trunk_key
 from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
-from estimator.heads import HeadSpec, TargetCoding, build_head, widened_head, widens
+from estimator.heads import (
+    HeadSpec,
+    SkipHead,
+    TargetCoding,
+    build_head,
+    widened_head,
+    widens,
+    with_skip,
+)
 from estimator.inference import PoseEstimator
 from estimator.modeldir import ModelError, load_model
 from estimator.results import _dataset_info, save_training
@@ -742,6 +750,90 @@ def test_a_warm_start_may_widen_its_head(tiny: Path, model_dir: Path, tmp_path, 
     assert main([*fresh, "--head", "paper", "--hidden", "512"]) == 2
     assert "the paper's head has fixed layers" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_head_given_skip_computes_what_it_did() -> None:
+    torch.manual_seed(0)
+    old, new = HeadSpec("spatial", reduce=4, hidden=8), HeadSpec("spatial", reduce=4, hidden=8,
+                                                                  skip=3)  # fmt: skip
+    head = build_head(old, (5, 2, 2), 4)
+    x, side = torch.randn(16, 5, 2, 2), torch.randn(16, 7, 4, 3)
+    head.train()
+    head(x)  # batch-norm running statistics that are not the defaults
+    grown = with_skip(head, new, (5, 2, 2), (7, 4, 3))
+    assert isinstance(grown, SkipHead) and grown.mlp[1].in_features == 4 * 4 + 3 * 12
+    for mode in ("eval", "train"):
+        getattr(head, mode)(), getattr(grown, mode)()
+        with torch.no_grad():
+            torch.testing.assert_close(grown(x, side), head(x), rtol=1e-5, atol=1e-6)
+    # The stride-16 map's columns are live: they get gradients from the first step.
+    grown(x, side).square().sum().backward()
+    assert grown.mlp[1].weight.grad[:, 16:].abs().sum() > 0
+    with pytest.raises(ValueError, match="only the spatial head takes the stride-16 map"):
+        HeadSpec("pooled", skip=8)
+    with pytest.raises(ValueError, match="needs the stride-16 map's shape"):
+        build_head(new, (5, 2, 2), 4)
+    assert not widens(new, replace(new, hidden=16))
+
+
+def test_a_model_with_skip_trains_saves_and_exports(tiny: Path, tmp_path, capsys) -> None:
+    import onnxruntime as ort
+
+    out = tmp_path / "skip"
+    args = ["train", str(tiny), "--repeats", "1", "--quiet", "--epochs", "3", "--skip", "4"]
+    assert main([*args, "--out", str(out)]) == 0
+    net = json.loads((out / "model.json").read_text())["network"]
+    # The trunk ends at the stride-16 map (64×48 px: 4×3 cells), the frozen blocks after it
+    # are the tail's.
+    assert net["tail_blocks"] == 5 and net["skip_shape"] == [112, 3, 4]
+    assert net["head"]["skip"] == 4 and net["feature_shape"] == [1280, 2, 2]
+    # Frozen blocks are the package's: only the heads are stored.
+    state = torch.load(out / "weights.pt", weights_only=True)
+    assert state and all(k.startswith("heads.heads.") for k in state)
+    assert any(".side." in k for k in state)
+    estimator = PoseEstimator.load(out)
+    rows = open_dataset(tiny).training_rows()[:3]
+    images = np.stack([load_image(tiny / r.file) for r in rows]).astype(np.float32)
+    torch_pose = estimator.predict_batch(list(images.astype(np.uint8)))
+    assert np.isfinite(torch_pose).all()
+    onnx_file = tmp_path / "skip.onnx"
+    assert main(["export", str(out), "--onnx", str(onnx_file)]) == 0
+    session = ort.InferenceSession(str(onnx_file), providers=["CPUExecutionProvider"])
+    [onnx_pose] = session.run(None, {"rgb": images})
+    np.testing.assert_allclose(onnx_pose[:, :2], torch_pose[:, :2], atol=1e-4)
+    capsys.readouterr()
+    bad = ["train", str(tiny), "--quiet", "--out", str(tmp_path / "bad")]
+    assert main([*bad, "--skip", "4", "--head", "pooled"]) == 2
+    assert "only the spatial head takes the stride-16 map" in capsys.readouterr().err
+    assert main([*bad, "--skip", "4", "--finetune", "6"]) == 2
+    assert "fine-tune at most that many" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_a_warm_start_may_add_skip(tiny: Path, tmp_path) -> None:
+    first, out = tmp_path / "ft1", tmp_path / "ft1-skip"
+    base = ["train", str(tiny), "--repeats", "1", "--quiet", "--epochs", "2"]
+    assert main([*base, "--finetune", "1", "--out", str(first)]) == 0
+    assert main([*base, "--init", str(first), "--skip", "4", "--lr", "1e-12", "--out",
+                 str(out)]) == 0  # fmt: skip
+    info = json.loads((out / "model.json").read_text())
+    assert info["network"]["tail_blocks"] == 5 and info["training"]["config"]["tail_blocks"] == 1
+    one, two = (load_model(d).model for d in (first, out))
+    # The blocks between the stride-16 map and the trained one are the backbone's, frozen;
+    # the trained block is the first model's.
+    package = load_efficientnet_lite0()
+    for i, block in enumerate(list(two.heads.tail.blocks)[:4]):
+        for name, tensor in block.state_dict().items():
+            assert torch.equal(tensor, package._blocks[11 + i].state_dict()[name]), name
+    learnt = one.heads.tail.blocks[0].state_dict()
+    for name, tensor in two.heads.tail.blocks[4].state_dict().items():
+        assert torch.allclose(tensor, learnt[name], atol=1e-9), name
+    # So the model with skip starts where the first one ended.
+    tested = json.loads((first / "split.json").read_text())["test"]
+    rgb = torch.from_numpy(np.stack([load_image(tiny / f) for f in tested])).float()
+    with torch.inference_mode():
+        a, b = one(rgb), two(rgb)
+    assert torch.allclose(a[:, :2], b[:, :2], atol=0.01)  # m, within the heads' batch-norm drift
 
 
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
