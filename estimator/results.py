@@ -166,7 +166,7 @@ def _runs_info(result: TrainResult) -> dict:
         "dataset": str(result.dataset.folder),
         "preset": cfg.preset,
         "backbone": cfg.backbone,
-        "head": cfg.head.kind,
+        "head": cfg.head.kind + (f", stride-16 map to {cfg.head.skip}" if cfg.head.skip else ""),
         "fine-tuned blocks": cfg.tail_blocks,
         "repetitions": len(result.repetitions),
         "seeds": [r.seed for r in result.repetitions],
