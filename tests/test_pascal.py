@@ -301,7 +301,10 @@ def test_the_route_script_reaches_every_waypoint(cache, tmp_path, monkeypatch) -
     summary = json.loads((out / "summary.json").read_text())
     assert summary["waypoints"] == 8 and summary["reached"] == 8
     assert summary["error"] is None
-    assert summary["answered"] >= summary["queries"] - 1
+    # On the wall clock: the bridge rejects as stale a query it cannot start within 100 ms
+    # (`Server.max_wait_ms`), which a loaded 2-core machine does now and then (2 of 704 seen).
+    # The lock-step test above checks the exact count.
+    assert summary["answered"] >= 0.98 * summary["queries"]
     log = (out / "script.log").read_text()
     assert "waypoint 8 of 8" in log and "route done" in log
     assert summary["errors"]["filter"]["pos_mean"] < 0.03
