@@ -258,13 +258,11 @@ def _train(args: argparse.Namespace) -> int:
 
 def _sized(head: HeadSpec, args: argparse.Namespace) -> HeadSpec:
     """`head` with the --reduce, --hidden and --skip given; ValueError for one it has no use
-    for."""
+    for (HeadSpec refuses --skip on a head other than the spatial one)."""
     if args.hidden is not None and head.kind == "paper":
         raise ValueError("--hidden: the paper's head has fixed layers (4096, 4096, 1072)")
     if args.reduce is not None and head.kind != "spatial":
         raise ValueError(f"--reduce: only the spatial head reduces channels, not {head.kind}")
-    if args.skip and head.kind != "spatial":
-        raise ValueError(f"--skip: only the spatial head takes the stride-16 map, not {head.kind}")
     return replace(head, reduce=head.reduce if args.reduce is None else args.reduce,
                    hidden=head.hidden if args.hidden is None else args.hidden,
                    skip=head.skip if args.skip is None else args.skip)  # fmt: skip

@@ -250,7 +250,7 @@ def with_skip(
     if kinds[0] != kinds[1]:
         raise ValueError(f"a head of {new} without skip does not match the model's")
     for mine, theirs in zip(old, head, strict=True):
-        if isinstance(mine, nn.Linear) and mine is grown.mlp[1]:
+        if mine is grown.mlp[1]:  # the hidden layer
             n = theirs.in_features  # main map columns first, then the stride-16 map's
             mine.weight[:, :n] = theirs.weight
             mine.weight[:, n:] = 0.0
