@@ -143,9 +143,10 @@ def test_a_request_without_a_pose_uses_the_newest_camera_frame(
 def test_camera_frames_of_another_size_are_refused_and_logged(
     server: ServerProcess, camera_pub
 ) -> None:
-    camera_pub.send(b"\x00" * (320 * 240 * 4))
     deadline = time.monotonic() + 20
     while "a message of 307200 bytes is not a SimTwo frame" not in server.log.read_text():
+        # Sent again until seen: PUB drops what it sends before the subscription reaches it.
+        camera_pub.send(b"\x00" * (320 * 240 * 4))
         assert time.monotonic() < deadline
         time.sleep(0.1)
     assert server.proc.poll() is None
