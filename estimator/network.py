@@ -72,10 +72,14 @@ class Tail(nn.Module):
             tail.conv_head, tail.bn = self.conv_head, self.bn
         return tail
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.tail_blocks:
+    def forward(self, x: torch.Tensor, last: int | None = None) -> torch.Tensor:
+        """The tail's output; with `last`, `x` is the input of its last `last` blocks (what
+        the blocks in front of them give, computed beforehand), so only those run, and with
+        0 `x` is the output already."""
+        if not self.tail_blocks or last == 0:
             return x
-        for block in self.blocks:
+        blocks = list(self.blocks)
+        for block in blocks if last is None else blocks[len(blocks) - last :]:
             x = block(x)
         return F.relu6(self.bn(self.conv_head(x)))
 
@@ -131,9 +135,19 @@ class PoseHeads(nn.Module):
             self.heads[name] = with_skip(head, new, self.feature_shape, skip_shape)
         self.skip_shape = tuple(skip_shape)
 
-    def raw(self, features: torch.Tensor, only: str | None = None) -> dict[str, torch.Tensor]:
-        """Coded outputs per target (training units), from trunk features."""
-        f = self.tail(features)
+    def raw(
+        self,
+        features: torch.Tensor,
+        only: str | None = None,
+        tail_input: tuple[int, torch.Tensor] | None = None,
+    ) -> dict[str, torch.Tensor]:
+        """Coded outputs per target (training units), from trunk features.
+
+        `tail_input` = (k, x): `x` is the input of the tail's last k blocks, computed
+        beforehand (training caches it), so the frozen blocks in front of them do not run;
+        the heads still take `features` beside the tail's output.
+        """
+        f = self.tail(features) if tail_input is None else self.tail(tail_input[1], tail_input[0])
         side = (features,) if self.skip_shape else ()
         if self.joint:
             parts = torch.split(self.heads["joint"](f, *side), self.widths, dim=1)
@@ -141,9 +155,12 @@ class PoseHeads(nn.Module):
         targets = self.targets if only is None else (only,)
         return {t: self.heads[t](f, *side) for t in targets}
 
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
-        """Trunk features → (N, 3) poses (x m, y m, θ rad); absent targets are NaN."""
-        out = self.raw(features)
+    def forward(
+        self, features: torch.Tensor, tail_input: tuple[int, torch.Tensor] | None = None
+    ) -> torch.Tensor:
+        """Trunk features → (N, 3) poses (x m, y m, θ rad); absent targets are NaN.
+        `tail_input` as for `raw`."""
+        out = self.raw(features, tail_input=tail_input)
         n = features.shape[0]
         pose = torch.full((n, 3), math.nan, dtype=features.dtype, device=features.device)
         if "position" in out:

@@ -315,16 +315,19 @@ def train(
     size = config.input_size or (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
     key = TrunkKey(config.backbone, file_sha256(wpath), tuple(size), config.cut_blocks)
     log(f"{ds.folder}: {len(rows)} images; features of {config.backbone}")
-    feats = torch.from_numpy(np.array(trunk_features(ds, files, trunk, key, progress=progress)))
+    pool = _pool(ds, files, trunk, key, config, progress, log)  # row i + c·n: image i's copy c
+    feats = pool[: len(files)]
     shape = tuple(feats.shape[1:])
-    copies = []
-    for c in range(config.augment):
-        copy_key = replace(key, augment=(config.seed, c))
-        log(f"features of perturbed copy {c + 1}/{config.augment}")
-        copies.append(torch.from_numpy(np.array(trunk_features(ds, files, trunk, copy_key,
-                                                               progress=progress))))  # fmt: skip
-    pool = torch.cat([feats, *copies]) if copies else feats  # row i + c·n: image i's copy c
-    pool_poses = np.tile(poses, (len(copies) + 1, 1))
+    # With skip the trunk ends at the stride-16 map, in front of frozen blocks of the tail:
+    # their output is cached too (the trunk cut in front of the trained blocks gives it), so
+    # no epoch runs them.
+    tail_pool = None
+    if config.cut_blocks > config.tail_blocks:
+        log(f"features in front of the {config.tail_blocks} trained blocks")
+        tail_pool = _pool(ds, files, frozen(Trunk(backbone, config.tail_blocks)),
+                          replace(key, tail_blocks=config.tail_blocks), config, progress,
+                          log)  # fmt: skip
+    pool_poses = np.tile(poses, (config.augment + 1, 1))
     held = _held_out(config.init, ds, files, log) if config.init is not None else None
     reps, stopped = [], False
     for r in range(config.repeats):
@@ -339,13 +342,15 @@ def train(
             heads = _warm_heads(config, key, backbone, shape)
         else:
             heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
+        if tail_pool is not None:
+            _check_frozen_front(heads.tail, backbone, config.tail_blocks)
         groups = [config.targets] if config.joint else [(t,) for t in config.targets]
         fits = []
         for group in groups:
             desc = f"repeat {r + 1}/{config.repeats} {'+'.join(group)}"
-            tr_pool = np.concatenate([tr + c * len(files) for c in range(len(copies) + 1)])
+            tr_pool = np.concatenate([tr + c * len(files) for c in range(config.augment + 1)])
             fits.append(fit(heads, group, pool, pool_poses, tr_pool, va, config, desc, progress,
-                            seed))  # fmt: skip
+                            seed, tail_pool))  # fmt: skip
             if fits[-1].interrupted:
                 break
         stopped = fits[-1].interrupted
@@ -368,6 +373,40 @@ def train(
                 f"far, and {len(reps)} of {config.repeats} repetitions")  # fmt: skip
             break
     return TrainResult(config, ds, files, poses, trunk, key, reps, interrupted=stopped)
+
+
+def _pool(
+    ds: Dataset,
+    files: list[str],
+    trunk: Trunk,
+    key: TrunkKey,
+    config: TrainConfig,
+    progress: bool,
+    log: Callable[[str], None],
+) -> torch.Tensor:
+    """The trunk's cached features of `files`, then of each perturbed copy of them
+    (`config.augment`), as one float16 tensor in memory: row i + c·n is image i's copy c."""
+    parts = [np.array(trunk_features(ds, files, trunk, key, progress=progress))]
+    for c in range(config.augment):
+        log(f"features of perturbed copy {c + 1}/{config.augment}")
+        copy_key = replace(key, augment=(config.seed, c))
+        parts.append(np.array(trunk_features(ds, files, trunk, copy_key, progress=progress)))
+    return torch.from_numpy(np.concatenate(parts) if len(parts) > 1 else parts[0])
+
+
+def _check_frozen_front(tail: Tail, backbone: torch.nn.Module, trained: int) -> None:
+    """The tail's frozen blocks (those in front of its last `trained`) must be the backbone's
+    own, or the cached features in front of the trained blocks would not be their output.
+    `init_config` ensures it: a warm start never trains fewer blocks than its model did."""
+    n = len(backbone._blocks)
+    front = list(tail.blocks)[: tail.tail_blocks - trained]
+    pairs = list(zip(front, backbone._blocks[n - tail.tail_blocks : n - trained], strict=True))
+    if not trained:
+        pairs += [(tail.conv_head, backbone._conv_head), (tail.bn, backbone._bn1)]
+    for mine, theirs in pairs:
+        other = theirs.state_dict()
+        if any(not torch.equal(t, other[k]) for k, t in mine.state_dict().items()):
+            raise AssertionError("a frozen block of the tail is not the backbone's")
 
 
 @dataclass(frozen=True)
@@ -532,12 +571,15 @@ def fit(
     desc: str = "train",
     progress: bool = True,
     seed: int = 0,
+    tail_feats: torch.Tensor | None = None,
 ) -> FitResult:
     """Train the tail and the heads of `targets` in place; the best validation epoch is kept,
     also when Ctrl-C stops the training after at least one whole epoch.
 
-    The monitor is the validation MAE in mm for position and in degrees (on the circle) for
-    orientation, summed when training both at once.
+    `tail_feats`, rows as `feats`: the input of the tail's `config.tail_blocks` trained
+    blocks, where its blocks in front of them are frozen (a head with skip); they then
+    never run. The monitor is the validation MAE in mm for position and in degrees (on the
+    circle) for orientation, summed when training both at once.
     """
     start = time.perf_counter()
     only = None if heads.joint else targets[0]
@@ -555,6 +597,8 @@ def fit(
     goals = {t: heads.coding.encode(t, poses_t) for t in targets}
     gen = torch.Generator().manual_seed(seed)
     val_feats = feats[torch.from_numpy(val_idx)]  # gathered once, read every epoch
+    k = config.tail_blocks
+    val_tail = None if tail_feats is None else (k, tail_feats[torch.from_numpy(val_idx)])
     best, best_state, best_epoch, history = math.inf, None, 0, []
     bar = tqdm(range(config.max_epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
     interrupted = False
@@ -569,14 +613,15 @@ def fit(
                 idx = order[i : i + config.batch_size]
                 if len(idx) < 2 and i:
                     continue  # a batch of one cannot go through the heads' batch norm
-                out = heads.raw(feats[idx].float(), only)
+                ahead = None if tail_feats is None else (k, tail_feats[idx].float())
+                out = heads.raw(feats[idx].float(), only, ahead)
                 loss = sum(_loss(config, heads.coding, t, out[t], goals[t][idx]) for t in targets)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
                 total += float(loss.detach()) * len(idx)
                 count += len(idx)
-            monitor = _val_mae(heads, targets, val_feats, poses[val_idx])
+            monitor = _val_mae(heads, targets, val_feats, poses[val_idx], val_tail)
             sched.step(monitor)
             history.append(
                 {"epoch": epoch + 1, "loss": total / max(count, 1), "val_mae": monitor,
@@ -608,11 +653,13 @@ def predict_features(
     batch: int = 512,
     *,
     progress: bool = False,
+    tail_input: tuple[int, torch.Tensor] | None = None,
 ) -> np.ndarray:
     """Poses (N, 3) (x m, y m, θ rad) from trunk features (N, C, h, w); heads in eval mode.
 
     `feats` may be a feature cache's memory map: it is read one batch at a time, so a large
-    dataset is never copied whole into memory.
+    dataset is never copied whole into memory. `tail_input` as for `PoseHeads.raw`, its
+    rows those of `feats`.
     """
     heads.eval()
     parts = []
@@ -621,15 +668,22 @@ def predict_features(
             part = feats[i : i + batch]
             if isinstance(part, np.ndarray):  # copied: the cache's map is read-only
                 part = torch.from_numpy(np.array(part))
-            parts.append(heads(part.float()))
+            ahead = None
+            if tail_input is not None:
+                ahead = (tail_input[0], tail_input[1][i : i + batch].float())
+            parts.append(heads(part.float(), ahead))
             bar.update(len(part))
     return torch.cat(parts).double().numpy()
 
 
 def _val_mae(
-    heads: PoseHeads, targets: tuple[str, ...], feats: torch.Tensor, poses: np.ndarray
+    heads: PoseHeads,
+    targets: tuple[str, ...],
+    feats: torch.Tensor,
+    poses: np.ndarray,
+    tail_input: tuple[int, torch.Tensor] | None = None,
 ) -> float:
-    pred = predict_features(heads, feats)
+    pred = predict_features(heads, feats, tail_input=tail_input)
     total = 0.0
     if "position" in targets:
         total += float(np.abs(pred[:, :2] - poses[:, :2]).mean() * 1000.0)

@@ -3,6 +3,7 @@ evaluation and ONNX export, on a tiny dataset of the bundled scene."""
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
@@ -787,6 +788,9 @@ def test_a_model_with_skip_trains_saves_and_exports(tiny: Path, tmp_path, capsys
     # are the tail's.
     assert net["tail_blocks"] == 5 and net["skip_shape"] == [112, 3, 4]
     assert net["head"]["skip"] == 4 and net["feature_shape"] == [1280, 2, 2]
+    # The cache holds the stride-16 map and, for training, what the frozen blocks after it give.
+    cached = [json.loads(p.read_text()) for p in (tiny / "features").glob("*.json")]
+    assert {5, 0} <= {c["key"]["tail_blocks"] for c in cached if c["complete"]}
     # Frozen blocks are the package's: only the heads are stored.
     state = torch.load(out / "weights.pt", weights_only=True)
     assert state and all(k.startswith("heads.heads.") for k in state)
@@ -808,6 +812,48 @@ def test_a_model_with_skip_trains_saves_and_exports(tiny: Path, tmp_path, capsys
     assert main([*bad, "--skip", "4", "--finetune", "6"]) == 2
     assert "fine-tune at most that many" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+@pytest.mark.parametrize("trained", [0, 1])
+def test_with_skip_the_frozen_blocks_output_is_cached_and_trains_as_they_would(
+    tiny: Path, trained: int
+) -> None:
+    from estimator.backbones import preprocess
+    from estimator.network import Trunk, frozen
+    from estimator.train import _check_frozen_front, _fresh_heads, fit
+
+    backbone = load_efficientnet_lite0()
+    rows = open_dataset(tiny).training_rows()
+    rgb = np.stack([load_image(tiny / r.file) for r in rows])
+    poses = np.array([(r.x, r.y, r.theta) for r in rows])
+    with torch.inference_mode():
+        x = preprocess("efficientnet_lite0", rgb)
+        side = frozen(Trunk(backbone, 5))(x).clone()  # the stride-16 map
+        ahead = frozen(Trunk(backbone, trained))(x).clone()  # the trained blocks' input
+    config = TrainConfig(head=HeadSpec(skip=4), tail_blocks=trained, max_epochs=2, repeats=1)
+    tr, va = np.arange(0, len(rows), 2), np.arange(1, len(rows), 2)
+    torch.manual_seed(0)
+    heads = _fresh_heads(config, backbone, tuple(side.shape[1:]), poses[tr, :2])
+    _check_frozen_front(heads.tail, backbone, trained)
+    assert len(heads.tail.blocks) == 5
+    with torch.inference_mode():
+        torch.testing.assert_close(heads(side, (trained, ahead)), heads(side), atol=1e-4,
+                                   rtol=0)  # fmt: skip
+    # An epoch on the cached input moves the weights as one through the frozen blocks does.
+    poses_after = []
+    for tail_feats in (None, ahead):
+        h = copy.deepcopy(heads)
+        torch.manual_seed(1)
+        fit(h, config.targets, side, poses, tr, va, config, progress=False,
+            tail_feats=tail_feats)  # fmt: skip
+        poses_after.append(predict_features(h, side))
+    assert np.abs(poses_after[0] - predict_features(heads, side)).max() > 1e-3  # it trained
+    np.testing.assert_allclose(poses_after[1], poses_after[0], atol=1e-4)  # m, rad
+    # Cached features of the backbone fit the tail only if its frozen blocks are the backbone's.
+    with torch.no_grad():
+        next(heads.tail.blocks[0].parameters()).add_(1.0)
+    with pytest.raises(AssertionError, match="not the backbone's"):
+        _check_frozen_front(heads.tail, backbone, trained)
 
 
 def test_a_warm_start_may_add_skip(tiny: Path, tmp_path) -> None:
