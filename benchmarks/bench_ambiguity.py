@@ -18,10 +18,10 @@ import cv2
 import numpy as np
 
 import scenes
-from estimator.ambiguity import AmbiguityJudge
-from estimator.dataset import DEFAULT_SIZE
-from estimator.freespace import free_space
-from estimator.sampling import B_SQUARE
+from estimator.data.ambiguity import AmbiguityJudge
+from estimator.data.dataset import DEFAULT_SIZE
+from estimator.data.freespace import free_space
+from estimator.data.sampling import B_SQUARE
 from scenes.markers import decoded_ids
 
 

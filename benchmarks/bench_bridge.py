@@ -31,10 +31,10 @@ import torch
 import scenes
 from bridge.client import Client
 from bridge.launch import start_server
-from estimator.freespace import free_space
-from estimator.inference import PoseEstimator
+from estimator.data.freespace import free_space
+from estimator.data.sampling import make_spec, poses
+from estimator.model.inference import PoseEstimator
 from estimator.options import RUNTIMES
-from estimator.sampling import make_spec, poses
 
 
 def _poses(n: int) -> list[scenes.Pose2D]:

@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 import scenes
-from estimator.collect import collect
-from estimator.dataset import DEFAULT_SIZE
-from estimator.freespace import free_space
-from estimator.sampling import make_spec, poses
+from estimator.data.collect import collect
+from estimator.data.dataset import DEFAULT_SIZE
+from estimator.data.freespace import free_space
+from estimator.data.sampling import make_spec, poses
 from scenes.camera import view_matrix
 from scenes.world import pb
 

@@ -6,7 +6,7 @@ Usage: python benchmarks/bench_fusion.py CNN.csv MARKERS.csv [--model MODEL_DIR]
 Both files are `simtwo-bridge evaluate`'s predictions-DATASET.csv, of a CNN model and of a
 marker baseline (e.g. `analytic`) on the same dataset. A marker method answers only where
 markers decode, and can be wrong where few corners are seen; the CNN always answers.
-`estimator.fusion.fuse_poses`: an image whose marker pose lies within the gate (position
+`estimator.markers.fusion.fuse_poses`: an image whose marker pose lies within the gate (position
 mm, heading °) of the CNN's is the weighted mean of the two poses; every other image keeps
 the CNN's pose. The weights are the markers' (position, heading): those `fusion_weights`
 gives the CNN of --model (default: the bundled one), which must be the model of CNN.csv,
@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.fusion import GATE_DEG, GATE_M, fuse_poses, fusion_weights
-from estimator.inference import BUNDLED_MODEL
+from estimator.evaluation.report import PREDICTION_FIELDS
+from estimator.markers.fusion import GATE_DEG, GATE_M, fuse_poses, fusion_weights
 from estimator.metrics import PoseMetrics, pose_metrics
-from estimator.modeldir import read_info
-from estimator.report import PREDICTION_FIELDS
+from estimator.model.inference import BUNDLED_MODEL
+from estimator.model.modeldir import read_info
 
 POSE, PRED = PREDICTION_FIELDS[1:4], PREDICTION_FIELDS[4:7]  # (x m, y m, θ rad) each
 

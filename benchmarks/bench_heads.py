@@ -20,11 +20,11 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from estimator.dataset import open_dataset
-from estimator.features import trunk_features
-from estimator.heads import HeadSpec, TargetCoding
+from estimator.data.dataset import open_dataset
 from estimator.metrics import pose_metrics, summarize
-from estimator.train import PRESET_CONFIGS, TrainConfig, predict_features, train
+from estimator.model.features import trunk_features
+from estimator.model.heads import HeadSpec, TargetCoding
+from estimator.training.train import PRESET_CONFIGS, TrainConfig, predict_features, train
 
 BASE = PRESET_CONFIGS["default"]
 VARIANTS: dict[str, dict] = {

@@ -13,7 +13,7 @@ those of the state_dict as saved in weights.pt. `--model DIR` adds trained model
 each also run in onnxruntime (as `simtwo-bridge serve` runs it; size: model.onnx).
 `--fuse-markers` also times, for each such model in onnxruntime, a whole served estimate
 (`predict`: the pose and the marker count) on renders of the bundled scene that show
-markers, alone and fused with the analytic marker method (`estimator.fusion`): decoding,
+markers, alone and fused with the analytic marker method (`estimator.markers.fusion`): decoding,
 PnP and the weighted mean. Prints a Markdown table for docs/benchmarks.md.
 """
 
@@ -32,13 +32,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from estimator.backbones import feature_shape
-from estimator.dataset import DEFAULT_SIZE
-from estimator.export import ONNX_FILE
-from estimator.inference import PoseEstimator, time_inference
-from estimator.modeldir import LoadedModel, build_model, network_info
-from estimator.network import frozen
-from estimator.train import PRESET_CONFIGS
+from estimator.data.dataset import DEFAULT_SIZE
+from estimator.model.backbones import feature_shape
+from estimator.model.export import ONNX_FILE
+from estimator.model.inference import PoseEstimator, time_inference
+from estimator.model.modeldir import LoadedModel, build_model, network_info
+from estimator.model.network import frozen
+from estimator.training.train import PRESET_CONFIGS
 
 SERVED_RENDERS = 20  # --fuse-markers: random poses rendered to time a served estimate on
 
@@ -71,9 +71,9 @@ def _served(est: PoseEstimator, folder: str, repeats: int, mb: float) -> list[tu
     """Rows timing `est.predict` on renders of random free poses of the bundled scene (as
     `collect --random`, seeded), alone and fused with the scene's analytic marker method."""
     import scenes
-    from estimator.freespace import free_space
-    from estimator.fusion import with_markers
-    from estimator.sampling import make_spec, poses
+    from estimator.data.freespace import free_space
+    from estimator.data.sampling import make_spec, poses
+    from estimator.markers.fusion import with_markers
 
     scene = scenes.load(scenes.BUNDLED_SCENE)
     space = free_space(scene, scene.camera.robot)

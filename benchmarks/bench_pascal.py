@@ -23,17 +23,17 @@ from bench_sim import _rtf  # this folder is on sys.path when run as a script
 
 import scenes
 from bridge.client import Client
-from bridge.drive import bridge_source, drive_route, errors
-from bridge.ekf import noise_for_model
 from bridge.launch import start_server
-from bridge.route import load_route
-from bridge.sim import Sim
-from bridge.sim_cli import ROUTES, error_cells
-from estimator.inference import BUNDLED_MODEL
-from estimator.modeldir import read_info
+from estimator.model.inference import BUNDLED_MODEL
+from estimator.model.modeldir import read_info
+from estimator.tracking.ekf import noise_for_model
 from pascal.build import compile_script
 from pascal.lockstep import Host
 from pascal.run import Visits, run_script
+from sim.cli import ROUTES, error_cells
+from sim.closed_loop import bridge_source, drive_route, errors
+from sim.route import load_route
+from sim.simulator import Sim
 
 CONSTANT = """procedure Control;
 begin

@@ -20,11 +20,11 @@ multiplies the filter's estimate noise (both σ's of `noise_for_model`, its fact
 by K, to measure how much the filter should trust the model; the correlation of the raw
 estimates' errors from one period to the next says why it should trust them less than their
 test errors alone say. --slip V makes the encoders the filter reads slip as a real robot's do
-(`bridge.drive.SlippingEncoders`: variance V m² per metre rolled, per wheel; 1e-4 is
+(`sim.closed_loop.SlippingEncoders`: variance V m² per metre rolled, per wheel; 1e-4 is
 `FilterNoise.slip`), seeded per start: the sim's own odometry is almost exact. --relocalize N
 sets how many gated-out estimates in a row that agree relocalize the filter (0: never).
 --fuse-markers: the estimates are the model's fused with the analytic marker method
-(`estimator.fusion`, as sim --fuse-markers gives them); the filter's noise is still the
+(`estimator.markers.fusion`, as sim --fuse-markers gives them); the filter's noise is still the
 model's, times --noise-scale. Prints Markdown tables.
 """
 
@@ -41,14 +41,14 @@ from pathlib import Path
 import numpy as np
 
 import scenes
-from bridge.drive import SlippingEncoders, drive_route, errors, local_source
-from bridge.ekf import FilterNoise, noise_for_model
-from bridge.route import load_route
-from bridge.sim import Sim
-from bridge.sim_cli import ROUTES, error_cells
-from estimator.fusion import with_markers
-from estimator.inference import BUNDLED_MODEL, PoseEstimator
+from estimator.markers.fusion import with_markers
+from estimator.model.inference import BUNDLED_MODEL, PoseEstimator
+from estimator.tracking.ekf import FilterNoise, noise_for_model
 from scenes.transforms import rotation
+from sim.cli import ROUTES, error_cells
+from sim.closed_loop import SlippingEncoders, drive_route, errors, local_source
+from sim.route import load_route
+from sim.simulator import Sim
 
 START_SHIFT_M = 0.02  # --starts: largest move of a start, per axis
 START_TURN_RAD = math.radians(3.0)

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import scenes
-from estimator.dataset import DEFAULT_SIZE
+from estimator.data.dataset import DEFAULT_SIZE
 
 CONTROL_PERIOD_MS = 40.0
 

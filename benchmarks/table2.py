@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from estimator.evaluation.report import extras_table, table2
 from estimator.metrics import ComponentMetrics, PoseMetrics, summarize
-from estimator.report import extras_table, table2
 
 
 def _runs(info: dict) -> list[PoseMetrics]:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import zmq
 
-from bridge.frames import simtwo_frame_to_rgb
+from bridge.images import simtwo_frame_to_rgb
 from bridge.ratelog import RateLimitedLog
 from scenes.camera import SIMTWO_FRAME
 

@@ -1,64 +1,147 @@
-"""The ``simtwo-bridge`` command line: a thin layer over the packages' functions."""
+"""The ``serve`` command: one estimator answering pose queries over UDP and ZeroMQ."""
 
 from __future__ import annotations
 
 import argparse
 import logging
-import os
+import signal
 import sys
+from pathlib import Path
 
-from bridge.demo import add_commands as add_demo_commands
-from bridge.serve import add_commands as add_serve_commands
-from bridge.sim_cli import add_commands as add_sim_commands
-from estimator.cli import add_commands as add_estimator_commands
-from estimator.dataset import DatasetError
-from pascal.cli import add_commands as add_pascal_commands
-from scenes import SceneError
-from scenes.cli import add_commands as add_scene_commands
+from bridge.endpoints import DEFAULT_HOST, DEFAULT_UDP_PORT, DEFAULT_ZMQ_PORT, Endpoints
+from estimator.options import RUNTIMES
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(
-        prog="simtwo-bridge",
-        description="SimTwo scenes in headless PyBullet, and CNN pose estimation for "
-        "the RobotAtFactory 4.0 field.",
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register ``serve`` on the main parser's subcommands."""
+    s = sub.add_parser(
+        "serve",
+        help="answer pose queries from SimTwo scripts, the Python sim and robots",
+        description="Load a model and a PyBullet mirror of the scene and answer pose queries: "
+        "over UDP in SimTwo's text convention (with the robot's true pose the bridge renders "
+        "its camera; without, it uses SimTwo's camera stream), and over ZeroMQ with an image "
+        "or a pose. See docs/protocol.md.",
     )
-    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    add_scene_commands(sub)
-    add_estimator_commands(sub)
-    add_serve_commands(sub)
-    add_sim_commands(sub)
-    add_demo_commands(sub)
-    add_pascal_commands(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 2 bad input)."""
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
+    s.add_argument("--model", type=Path, default=None,
+                   help="model directory (simtwo-bridge train; default: the model shipped "
+                   "with the bundled scene), a baseline directory (simtwo-bridge compare) or "
+                   "analytic (the scene's markers)")  # fmt: skip
+    s.add_argument("--fuse-markers", action="store_true",
+                   help="average the CNN's pose with the scene's markers' (the analytic "
+                   "method), weighted by their precisions, where they agree within 5 cm and 5° "
+                   "(docs/estimator.md)")  # fmt: skip
+    s.add_argument("--scene", type=Path, default=None,
+                   help="scene folder or scene.xml to render poses in (default: the bundled "
+                   "scene)")  # fmt: skip
+    s.add_argument("--host", default=DEFAULT_HOST,
+                   help=f"address of the endpoints given without one (default {DEFAULT_HOST}; "
+                   "0.0.0.0 listens on every interface)")  # fmt: skip
+    s.add_argument("--udp", type=_udp_arg, default=None, metavar="[HOST:]PORT",
+                   help=f"UDP endpoint, SimTwo's text convention (default HOST:{DEFAULT_UDP_PORT}; "
+                   "'off' for none)")  # fmt: skip
+    s.add_argument("--reply-port", type=_port, default=None,
+                   help="send UDP replies to this port of the sender's host (default: the "
+                   "port the request came from, 9808 for SimTwo)")  # fmt: skip
+    s.add_argument(
+        "--zmq",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"also serve ZeroMQ request/reply (default tcp://HOST:{DEFAULT_ZMQ_PORT})",
     )
+    s.add_argument(
+        "--simtwo-camera",
+        default=None,
+        metavar="ENDPOINT",
+        help="subscribe to SimTwo's camera stream, e.g. tcp://127.0.0.1:9899",
+    )
+    s.add_argument("--backlog", type=int, default=16,
+                   help="requests held while the estimator is busy; the newest is answered "
+                   "first (default 16)")  # fmt: skip
+    s.add_argument(
+        "--max-wait-ms",
+        type=float,
+        default=100.0,
+        help="reject requests that waited longer than this (default 100)",
+    )
+    s.add_argument("--runtime", choices=RUNTIMES, default="onnx",
+                   help="what runs the network: onnx (onnxruntime, the default: several "
+                   "times faster on a CPU; the graph is cached as MODEL/model.onnx) or "
+                   "torch")  # fmt: skip
+    s.add_argument("--threads", type=int, default=None,
+                   help="threads of the network (default: as many as the runtime picks, one "
+                   "per core)")  # fmt: skip
+    s.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    s.set_defaults(func=_serve)
+
+
+def endpoints_from_args(args: argparse.Namespace) -> Endpoints:
+    """The endpoints the command line asks for."""
+    udp = None
+    if args.udp != "off":
+        host, port = args.udp or ("", DEFAULT_UDP_PORT)
+        udp = (host or args.host, port)
+    zmq_endpoint = None
+    if args.zmq is not None:
+        zmq_endpoint = args.zmq or f"tcp://{args.host}:{DEFAULT_ZMQ_PORT}"
+    return Endpoints(
+        udp=udp, reply_port=args.reply_port, zmq=zmq_endpoint, simtwo_camera=args.simtwo_camera
+    )
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import torch
+
+    from bridge.handler import PoseService
+    from bridge.server import Server
+
+    logging.getLogger("bridge").setLevel(logging.INFO)
+    if args.threads is not None:
+        torch.set_num_threads(max(1, args.threads))
+    from estimator.model.inference import BUNDLED_MODEL
+
+    endpoints = endpoints_from_args(args)
+    args.model = args.model or BUNDLED_MODEL
+    service = PoseService.open(args.model, args.scene, renderer=args.renderer,
+                               runtime=args.runtime, threads=args.threads,
+                               fuse_markers=args.fuse_markers)  # fmt: skip
     try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        print("\nsimtwo-bridge: interrupted", file=sys.stderr)
-        return 130
-    except MemoryError:
-        print("simtwo-bridge: error: out of memory; ask for less (a coarser grid, a shard)",
-              file=sys.stderr)  # fmt: skip
-        return 2
-    except BrokenPipeError:
-        # The reader (head, less) went away: not an error of ours.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except (SceneError, DatasetError, ValueError, RuntimeError, OSError) as e:
-        print(f"simtwo-bridge: error: {e}", file=sys.stderr)
-        return 2
+        server = Server(service, endpoints, backlog=args.backlog, max_wait_ms=args.max_wait_ms)
+    except Exception:
+        service.close()
+        raise
+    w, h = service.estimator.input_size
+    print(f"simtwo-bridge serve: model {args.model} ({w}×{h}, {args.runtime}), "
+          f"scene {service.scene.folder}")  # fmt: skip
+    for line in server.listening:
+        print(f"listening: {line}")
+    print("ready", flush=True)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: server.stop())
+    try:
+        server.serve()
+    finally:
+        server.close()
+        service.close()
+    c = server.counts
+    print(f"stopped: {c.answered} answered, {c.errors} errors, {c.rejected} rejected as stale "
+          f"or busy, {c.dropped} dropped", file=sys.stderr)  # fmt: skip
+    return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def _udp_arg(text: str) -> tuple[str, int] | str:
+    if text == "off":
+        return text
+    host, _, port = text.rpartition(":")
+    return host, _port(port)
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port {port} is outside 0…65535")
+    return port

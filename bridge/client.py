@@ -11,7 +11,7 @@ import numpy as np
 import zmq
 
 from bridge import protocol, textproto
-from bridge.frames import FORMATS, encode_image
+from bridge.images import FORMATS, encode_image
 from bridge.protocol import Reply
 from bridge.textproto import ProtocolError
 from scenes import Pose2D

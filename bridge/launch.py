@@ -57,7 +57,7 @@ def start_server(args: list[str], log: Path, timeout: float = 120.0) -> ServerPr
     """
     err = log.open("w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bridge.cli", "serve", *args],
+        [sys.executable, "-m", "simtwo_bridge.cli", "serve", *args],
         stdout=subprocess.PIPE, stderr=err, text=True
     )  # fmt: skip
     err.close()

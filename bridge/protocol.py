@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 
 from bridge import textproto
-from bridge.frames import FORMATS
+from bridge.images import FORMATS
 from bridge.textproto import ProtocolError
 from scenes import Pose2D
 

@@ -22,10 +22,10 @@ from bridge import protocol
 from bridge.backlog import Backlog, Job
 from bridge.camera_stream import CameraStream
 from bridge.endpoints import Endpoints
-from bridge.frames import MAX_SIDE
+from bridge.handler import PoseService
+from bridge.images import MAX_SIDE
 from bridge.protocol import Reply, error_reply
 from bridge.ratelog import RateLimitedLog
-from bridge.service import PoseService
 from bridge.textproto import ProtocolError, is_text
 
 log = logging.getLogger(__name__)

@@ -1,22 +1,22 @@
 """The CNN pose estimator: datasets (collection, format), training, evaluation, inference."""
 
-from estimator.dataset import DEFAULT_SIZE, Dataset, DatasetError, Row, open_dataset
-from estimator.freespace import FREE_SPACE_RULE, FreeSpace, free_space
-from estimator.sampling import PRESETS, PoseJob, SamplingSpec, make_spec, poses
+from estimator.data.dataset import DEFAULT_SIZE, Dataset, DatasetError, Row, open_dataset
+from estimator.data.freespace import FREE_SPACE_RULE, FreeSpace, free_space
+from estimator.data.sampling import PRESETS, PoseJob, SamplingSpec, make_spec, poses
 
 
 def __getattr__(name: str):
     # These need PyBullet: imported when used, so reading datasets does not start it.
     if name == "collect":
-        from estimator.collect import collect
+        from estimator.data.collect import collect
 
         return collect
     if name == "AmbiguityJudge":
-        from estimator.ambiguity import AmbiguityJudge
+        from estimator.data.ambiguity import AmbiguityJudge
 
         return AmbiguityJudge
     if name == "merge":
-        from estimator.shards import merge
+        from estimator.data.shards import merge
 
         return merge
     if name == "Estimate":
@@ -25,15 +25,15 @@ def __getattr__(name: str):
         return Estimate
     # These need PyTorch.
     if name == "PoseEstimator":
-        import estimator.inference as inference
+        import estimator.model.inference as inference
 
         return getattr(inference, name)
     if name in ("train", "TrainConfig"):
-        import estimator.train as training
+        import estimator.training.train as training
 
         return getattr(training, name)
     if name == "evaluate":
-        from estimator.evaluate import evaluate
+        from estimator.evaluation.evaluate import evaluate
 
         return evaluate
     raise AttributeError(f"module 'estimator' has no attribute {name!r}")

@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from estimator import options
-from estimator.dataset import DEFAULT_SIZE
-from estimator.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
+from estimator.data.dataset import DEFAULT_SIZE
+from estimator.data.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
 from scenes.loader import BUNDLED_SCENE
 
 if TYPE_CHECKING:
-    from estimator.heads import HeadSpec
+    from estimator.model.heads import HeadSpec
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -207,8 +207,8 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from estimator.results import save_training
-    from estimator.train import init_config, resolve_config, train
+    from estimator.evaluation.results import save_training
+    from estimator.training.train import init_config, resolve_config, train
 
     if args.repeats is not None and args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
@@ -291,9 +291,9 @@ def _stopped_by_signals() -> Iterator[None]:
 def _evaluate(args: argparse.Namespace) -> int:
     import json
 
-    from estimator.evaluate import ANSWERED, evaluate
+    from estimator.evaluation.evaluate import ANSWERED, evaluate
+    from estimator.evaluation.report import table1, table2
     from estimator.metrics import summarize
-    from estimator.report import table1, table2
 
     evals, content = evaluate(
         args.model, args.datasets, args.out, keep_ambiguous=args.keep_ambiguous,
@@ -326,8 +326,8 @@ def _predict(args: argparse.Namespace) -> int:
     import json
     import math
 
-    from estimator.features import load_image
-    from estimator.inference import PoseEstimator
+    from estimator.model.features import load_image
+    from estimator.model.inference import PoseEstimator
 
     estimator = PoseEstimator.load(args.model)
     if not args.json:
@@ -344,7 +344,7 @@ def _predict(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from estimator.export import export_onnx
+    from estimator.model.export import export_onnx
 
     export_onnx(args.model, args.onnx)
     print(f"wrote {args.onnx}")
@@ -352,7 +352,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from estimator.compare import compare
+    from estimator.evaluation.compare import compare
 
     if args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
@@ -376,7 +376,7 @@ def _shard(text: str) -> tuple[int, int]:
 
 def _collect(args: argparse.Namespace) -> int:
     if args.merge:
-        from estimator.shards import merge
+        from estimator.data.shards import merge
 
         count = merge(args.merge, args.out)
         print(f"{args.out}: merged {len(args.merge)} shards, {count} images")
@@ -390,7 +390,7 @@ def _collect(args: argparse.Namespace) -> int:
     if args.random is not None and args.random < 1:
         raise ValueError(f"--random {args.random}: expected at least 1 pose")
     import scenes
-    from estimator.freespace import free_space
+    from estimator.data.freespace import free_space
 
     scene = scenes.load(args.scene, markers=False)
     if scene.camera is None:
@@ -407,7 +407,7 @@ def _collect(args: argparse.Namespace) -> int:
     )
     # Imported once the arguments are checked: `scene info`, --help and mistakes need no
     # PyBullet.
-    from estimator.collect import collect, run_with_report
+    from estimator.data.collect import collect, run_with_report
 
     return run_with_report(
         lambda: collect(
@@ -426,7 +426,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from estimator.contact_sheet import contact_sheet
+    from estimator.data.contact_sheet import contact_sheet
 
     contact_sheet(args.dataset, args.out, samples=args.samples, seed=args.seed)
     print(f"wrote {args.out}")

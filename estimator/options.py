@@ -5,5 +5,5 @@ HEADS = ("paper", "spatial", "pooled")
 TARGETS = ("position", "orientation")
 LOSSES = ("mse", "huber", "l1")
 BACKBONES = ("efficientnet_lite0", "vgg16", "vgg16_torchvision")
-RUNTIMES = ("onnx", "torch")  # what runs the network at inference (estimator.inference)
+RUNTIMES = ("onnx", "torch")  # what runs the network at inference (estimator.model.inference)
 PARTS = ("test", "validation", "train")  # parts of a model's split that evaluate can score

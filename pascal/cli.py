@@ -80,13 +80,13 @@ def _run(args: argparse.Namespace) -> int:
 
     import scenes
     from bridge.launch import start_server
-    from bridge.route import load_route
-    from bridge.sim import CameraPublisher, Sim
-    from bridge.sim_cli import ROUTES, summary_text, write_outputs
-    from estimator.inference import BUNDLED_MODEL
+    from estimator.model.inference import BUNDLED_MODEL
     from pascal.build import compile_script, script_path
     from pascal.lockstep import Host
     from pascal.run import run_script
+    from sim.cli import ROUTES, summary_text, write_outputs
+    from sim.route import load_route
+    from sim.simulator import CameraPublisher, Sim
 
     scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
     model = args.model

@@ -1,7 +1,7 @@
 """A SimTwo script driving the Python sim: the host runs Control once per script period, the
 sim applies the references it set and steps the physics for that period.
 
-The trajectory is recorded as `bridge.sim`'s is (true, estimated, filtered, odometry) from what
+The trajectory is recorded as `sim.simulator`'s is (true, estimated, filtered, odometry) from what
 the Python side sees: the true pose and encoder counts from the sim, and the estimate and
 filtered pose from the bridge's replies the script read, each matched by ``seq`` to the period
 whose query it answers. A period whose query got no filtered pose has the last one moved by the
@@ -15,15 +15,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from bridge.drive import Sample, Trajectory
 from bridge.protocol import decode_udp_reply, parse_udp
-from bridge.route import Route
-from bridge.sim import Sim
-from bridge.simtwo_api import SimTwoAPI
 from bridge.textproto import ProtocolError
 from estimator.estimate import Estimate
 from pascal.lockstep import AxisState, Host, Outcome, RobotState
 from scenes import Pose2D
+from sim.closed_loop import Sample, Trajectory
+from sim.route import Route
+from sim.simtwo_api import SimTwoAPI
+from sim.simulator import Sim
 
 AT_REST = 0.05  # rad/s: wheel speeds below this count as standing still
 

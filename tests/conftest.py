@@ -72,7 +72,7 @@ def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
 @pytest.fixture(scope="session")
 def trained(tiny: Path):
     """The default preset trained on `tiny` with the FAST settings."""
-    from estimator.train import resolve_config, train
+    from estimator.training.train import resolve_config, train
 
     return train(tiny, resolve_config("default", **FAST), progress=False, log=lambda _: None)
 
@@ -80,6 +80,6 @@ def trained(tiny: Path):
 @pytest.fixture(scope="session")
 def model_dir(trained, tmp_path_factory) -> Path:
     """`trained` saved as a model directory."""
-    from estimator.results import save_training
+    from estimator.evaluation.results import save_training
 
     return save_training(trained, tmp_path_factory.mktemp("model") / "m", progress=False)

@@ -12,9 +12,9 @@ FAST = {"repeats": 2, "max_epochs": 12, "batch_size": 32}  # training settings f
 
 def collect_square(out: Path, scene: scenes.Scene, supersample: int = 1, **sampling) -> Path:
     """A dataset of the bundled scene's 4 cm square at the field centre, 64×48 px."""
-    from estimator.collect import collect
-    from estimator.freespace import free_space
-    from estimator.sampling import make_spec
+    from estimator.data.collect import collect
+    from estimator.data.freespace import free_space
+    from estimator.data.sampling import make_spec
 
     space = free_space(scene, scene.camera.robot)
     spec = make_spec(space, region=(-0.02, -0.02, 0.02, 0.02), **sampling)

@@ -6,7 +6,7 @@ import cv2
 import pytest
 
 import scenes
-from estimator.ambiguity import AmbiguityJudge
+from estimator.data.ambiguity import AmbiguityJudge
 from scenes.markers import decoded_ids
 
 # (stored size, pose): a patch margin of 12 px missed the first three; a stored image larger

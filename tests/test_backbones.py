@@ -9,7 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from estimator.backbones import (
+from estimator.model.backbones import (
     BACKBONES,
     BackboneError,
     EfficientNetLite0,
@@ -160,7 +160,7 @@ def test_lite0_loader_is_strict(tmp_path: Path) -> None:
         load_efficientnet_lite0(path)
 
 
-# torch 2.13's exporter calls its own deprecated pytree API (estimator.export filters it too).
+# torch 2.13's exporter calls its own deprecated pytree API (estimator.model.export filters it too).
 @pytest.mark.filterwarnings("ignore:.*LeafSpec.*:FutureWarning")
 def test_lite0_onnx_export_matches(lite0, tmp_path: Path) -> None:
     import onnxruntime  # a dependency: missing, it is a failure, not a skip
@@ -310,8 +310,8 @@ def test_vgg16_torchvision_input_is_imagenet_mean_std() -> None:
 
 
 def test_pose_model_normalises_as_preprocess_does() -> None:
-    from estimator.heads import HeadSpec, TargetCoding
-    from estimator.network import PoseHeads, PoseModel, Tail, Trunk
+    from estimator.model.heads import HeadSpec, TargetCoding
+    from estimator.model.network import PoseHeads, PoseModel, Tail, Trunk
 
     rgb = np.random.default_rng(0).integers(0, 256, (2, 4, 5, 3), dtype=np.uint8)
     for name in BACKBONES:

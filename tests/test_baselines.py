@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import scenes
-from bridge.cli import main
-from estimator.baselines import (
+from estimator.data.dataset import open_dataset
+from estimator.data.perturb import perturb_all, shifted_markers, standard
+from estimator.markers.baselines import (
     BaselineError,
     analytic,
     load_baseline,
@@ -22,11 +23,10 @@ from estimator.baselines import (
     save_baseline,
     train_baseline,
 )
-from estimator.dataset import open_dataset
-from estimator.perturb import perturb_all, shifted_markers, standard
-from estimator.pnp import camera_in_world, camera_mount, robot_pose
+from estimator.markers.pnp import camera_in_world, camera_mount, robot_pose
 from scenes import Pose2D
 from scenes.markers import aruco_detector, decoded_ids
+from simtwo_bridge.cli import main
 
 SIZE = (224, 168)
 # Poses where the camera sees floor markers up close, and one facing a wall's markers.
@@ -47,9 +47,9 @@ def renders(bundled: scenes.Scene) -> list[np.ndarray]:
 @pytest.fixture(scope="module")
 def marked(tmp_path_factory, bundled: scenes.Scene) -> Path:
     """150 random poses over the middle of the field at 224×168, the robot at rest."""
-    from estimator.collect import collect
-    from estimator.freespace import free_space
-    from estimator.sampling import make_spec
+    from estimator.data.collect import collect
+    from estimator.data.freespace import free_space
+    from estimator.data.sampling import make_spec
 
     out = tmp_path_factory.mktemp("marked")
     space = free_space(bundled, bundled.camera.robot)
@@ -137,8 +137,8 @@ def test_the_learnt_map_finds_the_markers_and_localizes(bundled, learnt, renders
 
 
 def test_the_map_learner_triangulates_squares_and_drops_the_rest(bundled) -> None:
-    from estimator.marker_map import learn_map
-    from estimator.pnp import Sighting, square
+    from estimator.markers.marker_map import learn_map
+    from estimator.markers.pnp import Sighting, square
 
     mount = camera_mount(bundled, "rest")
     k = scenes.CameraModel(focal_length=30.0).resized(*SIZE).intrinsics()
@@ -217,7 +217,7 @@ def test_bad_baseline_directories_are_refused(bundled, tmp_path) -> None:
 
 
 def test_estimators_are_chosen_by_name(bundled, tmp_path) -> None:
-    from estimator.inference import BUNDLED_MODEL, PoseEstimator
+    from estimator.model.inference import BUNDLED_MODEL, PoseEstimator
 
     assert load_estimator("analytic", bundled).method == "analytic"
     folder = save_baseline(tmp_path / "a", analytic(bundled, fusion="mean"))
@@ -226,7 +226,7 @@ def test_estimators_are_chosen_by_name(bundled, tmp_path) -> None:
 
 
 def test_the_bridge_serves_the_analytic_baseline(bundled) -> None:
-    from bridge.service import PoseService
+    from bridge.handler import PoseService
 
     service = PoseService.open("analytic")
     assert service.estimator.attitude == "rest"
@@ -262,7 +262,7 @@ def test_perturbations_are_deterministic(renders) -> None:
 
 
 def test_training_augmentation_is_deterministic(renders) -> None:
-    from estimator.perturb import augment
+    from estimator.data.perturb import augment
 
     im = renders[0]
     a = augment(im, np.random.default_rng([0, 0, 5]))
@@ -326,7 +326,7 @@ def test_the_sim_drives_with_the_analytic_baseline(tmp_path) -> None:
 
 
 def test_fusing_averages_the_poses_only_where_they_agree() -> None:
-    from estimator.fusion import fuse_poses
+    from estimator.markers.fusion import fuse_poses
 
     cnn = np.array([[0.0, 0.0, math.radians(179.0)], [1.0, 1.0, 0.0], [0.5, 0.5, 0.0],
                     [0.2, 0.2, 0.0]])  # fmt: skip
@@ -359,7 +359,7 @@ def _errors(xy: float, theta: float) -> dict:
 
 
 def test_fusion_weights_are_inverse_variance() -> None:
-    from estimator.fusion import MARKER_MAE_DEG, MARKER_MAE_M, fusion_weights
+    from estimator.markers.fusion import MARKER_MAE_DEG, MARKER_MAE_M, fusion_weights
 
     # As precise as the markers: half each. Twice as far off: the markers weigh 4 / 5.
     assert fusion_weights(_errors(MARKER_MAE_M, MARKER_MAE_DEG)) == pytest.approx((0.5, 0.5))
@@ -383,7 +383,7 @@ class _Cnn:
     supersample = 1
 
     def __init__(self, pose: Pose2D) -> None:
-        from estimator.fusion import MARKER_MAE_DEG, MARKER_MAE_M
+        from estimator.markers.fusion import MARKER_MAE_DEG, MARKER_MAE_M
 
         self.pose = pose
         self.info: dict = {"metrics": _errors(MARKER_MAE_M, MARKER_MAE_DEG)}
@@ -393,7 +393,7 @@ class _Cnn:
 
 
 def test_the_fused_estimator_refines_a_cnn_with_the_markers(bundled, renders) -> None:
-    from estimator.fusion import FusedEstimator, with_markers
+    from estimator.markers.fusion import FusedEstimator, with_markers
 
     b = analytic(bundled, "rest")
     p, rgb = POSES[0], renders[0]
@@ -425,9 +425,9 @@ def test_the_fused_estimator_refines_a_cnn_with_the_markers(bundled, renders) ->
 
 
 def test_the_bridge_serves_a_cnn_fused_with_the_markers(bundled, tmp_path, capsys) -> None:
-    from bridge.service import PoseService
-    from estimator.fusion import FusedEstimator
-    from estimator.inference import BUNDLED_MODEL
+    from bridge.handler import PoseService
+    from estimator.markers.fusion import FusedEstimator
+    from estimator.model.inference import BUNDLED_MODEL
 
     service = PoseService.open(BUNDLED_MODEL, fuse_markers=True)
     assert isinstance(service.estimator, FusedEstimator)
@@ -444,7 +444,7 @@ def _predicted(folder: Path, name: str) -> dict[str, np.ndarray]:
     """Each image's predicted pose (x m, y m, θ rad) in an evaluation's predictions CSV."""
     import csv
 
-    from estimator.report import PREDICTIONS_CSV
+    from estimator.evaluation.report import PREDICTIONS_CSV
 
     cols = ("pred_x_m", "pred_y_m", "pred_theta_rad")
     with open(folder / PREDICTIONS_CSV.format(name), newline="") as f:
@@ -454,10 +454,10 @@ def _predicted(folder: Path, name: str) -> dict[str, np.ndarray]:
 def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) -> None:
     import shutil
 
-    from estimator.evaluate import FUSED, evaluate
-    from estimator.fusion import fuse_poses, fusion_weights
-    from estimator.inference import BUNDLED_MODEL
-    from estimator.modeldir import read_info
+    from estimator.evaluation.evaluate import FUSED, evaluate
+    from estimator.markers.fusion import fuse_poses, fusion_weights
+    from estimator.model.inference import BUNDLED_MODEL
+    from estimator.model.modeldir import read_info
 
     model = shutil.copytree(BUNDLED_MODEL, tmp_path / "model")
     for name, args in {"cnn": [str(model)], "markers": ["analytic"]}.items():

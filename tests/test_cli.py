@@ -9,7 +9,7 @@ import cv2
 import pytest
 
 import scenes
-from bridge.cli import main
+from simtwo_bridge.cli import main
 
 
 def test_scene_info_json(capsys) -> None:

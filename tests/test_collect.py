@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 
 import scenes
-from bridge.cli import main
-from estimator.collect import collect
-from estimator.dataset import DatasetError, open_dataset, read_info, read_manifest
-from estimator.freespace import STEP_HEIGHT, free_space
-from estimator.sampling import make_spec
-from estimator.shards import merge
+from estimator.data.collect import collect
+from estimator.data.dataset import DatasetError, open_dataset, read_info, read_manifest
+from estimator.data.freespace import STEP_HEIGHT, free_space
+from estimator.data.sampling import make_spec
+from estimator.data.shards import merge
 from scenes.world import pb
+from simtwo_bridge.cli import main
 
 SIZE = (80, 60)
 
@@ -148,7 +148,7 @@ def _same_dataset(a: Path, b: Path) -> None:
 def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path, capsys) -> None:
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     assert main(_cli(whole, "--workers", "1")) == 0
-    exe = [sys.executable, "-m", "bridge.cli", *_cli(killed, "--workers", "2")]
+    exe = [sys.executable, "-m", "simtwo_bridge.cli", *_cli(killed, "--workers", "2")]
     proc = subprocess.Popen(exe, start_new_session=True, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120

@@ -10,12 +10,12 @@ import cv2
 import pytest
 
 import scenes
-from bridge.cli import main
-from estimator.collect import collect
-from estimator.contact_sheet import Spot, contact_sheet, pick_rows, row_label, spot_summary
-from estimator.dataset import INFO, DatasetError, Row
-from estimator.freespace import free_space
-from estimator.sampling import make_spec
+from estimator.data.collect import collect
+from estimator.data.contact_sheet import Spot, contact_sheet, pick_rows, row_label, spot_summary
+from estimator.data.dataset import INFO, DatasetError, Row
+from estimator.data.freespace import free_space
+from estimator.data.sampling import make_spec
+from simtwo_bridge.cli import main
 
 
 def _row(index: int, x: float, y: float, markers: tuple[int, ...], ambiguous: bool) -> Row:

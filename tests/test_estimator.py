@@ -23,12 +23,12 @@ import torch
 from helpers import SIZE, collect_square
 
 import scenes
-from bridge.cli import main
-from estimator.backbones import BACKBONES, VGG16Features, load_efficientnet_lite0
-from estimator.dataset import open_dataset
-from estimator.evaluate import evaluate, trunk_key
-from estimator.features import TrunkKey, file_sha256, load_image, trunk_features
-from estimator.heads import (
+from estimator.data.dataset import open_dataset
+from estimator.evaluation.evaluate import evaluate, trunk_key
+from estimator.evaluation.results import _dataset_info, save_training
+from estimator.model.backbones import BACKBONES, VGG16Features, load_efficientnet_lite0
+from estimator.model.features import TrunkKey, file_sha256, load_image, trunk_features
+from estimator.model.heads import (
     HeadSpec,
     SkipHead,
     TargetCoding,
@@ -37,10 +37,9 @@ from estimator.heads import (
     widens,
     with_skip,
 )
-from estimator.inference import PoseEstimator
-from estimator.modeldir import ModelError, load_model
-from estimator.results import _dataset_info, save_training
-from estimator.train import (
+from estimator.model.inference import PoseEstimator
+from estimator.model.modeldir import ModelError, load_model
+from estimator.training.train import (
     TrainConfig,
     _loss,
     init_config,
@@ -49,8 +48,9 @@ from estimator.train import (
     resolve_config,
     train,
 )
-from estimator.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
+from estimator.training.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from scenes.markers import aruco_detector, decoded_ids
+from simtwo_bridge.cli import main
 
 
 @pytest.fixture(scope="module")
@@ -372,7 +372,7 @@ def test_evaluate_scores_any_part_of_the_split_from_the_training_cache(
 def test_evaluate_knows_a_training_part_only_where_the_model_trained(
     model_dir: Path, tiny: Path, bundled: scenes.Scene, tmp_path_factory, tmp_path
 ) -> None:
-    from estimator.evaluate import scored_files
+    from estimator.evaluation.evaluate import scored_files
 
     # A re-render of the training poses holds the validation images, but may hold poses
     # outside the split (another shard, other ambiguity flags): no training part there.
@@ -397,7 +397,7 @@ def test_evaluate_knows_a_training_part_only_where_the_model_trained(
 def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
     model_dir: Path, tiny: Path, bundled: scenes.Scene, tmp_path_factory
 ) -> None:
-    from estimator.dataset import DatasetError
+    from estimator.data.dataset import DatasetError
 
     # The training grid at 2 × 2 samples per pixel: other images of the same poses, same names.
     folder = tmp_path_factory.mktemp("again")
@@ -418,7 +418,7 @@ def test_evaluate_scores_a_re_render_of_the_training_poses_on_their_test_part(
 def test_evaluate_knows_which_renders_may_show_poses_the_model_learnt(
     model_dir: Path, tiny: Path, tmp_path: Path
 ) -> None:
-    from estimator.evaluate import scored_files
+    from estimator.evaluation.evaluate import scored_files
 
     usable = [r.file for r in open_dataset(tiny).training_rows()]
     test = json.loads((model_dir / "split.json").read_text())["test"]
@@ -442,7 +442,7 @@ def test_evaluate_knows_which_renders_may_show_poses_the_model_learnt(
 
 
 def test_a_dataset_with_bad_samples_per_pixel_is_refused(tiny: Path, tmp_path: Path) -> None:
-    from estimator.dataset import DatasetError
+    from estimator.data.dataset import DatasetError
 
     bad = tmp_path / "bad"
     shutil.copytree(tiny, bad, ignore=shutil.ignore_patterns("features"))
@@ -453,7 +453,7 @@ def test_a_dataset_with_bad_samples_per_pixel_is_refused(tiny: Path, tmp_path: P
 
 
 def test_shards_share_poses_where_their_indices_meet() -> None:
-    from estimator.sampling import SamplingSpec
+    from estimator.data.sampling import SamplingSpec
 
     base = SamplingSpec(region=(0.0, 0.0, 1.0, 1.0), grid=0.01, rotations=4, random=0, seed=0)
     meet = {((1, 2), (2, 2)): False, ((1, 2), (1, 4)): True, ((2, 4), (1, 2)): False,
@@ -549,9 +549,9 @@ def test_fine_tuning_trains_the_last_blocks_only(tiny: Path, tmp_path) -> None:
 
 
 def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path, monkeypatch) -> None:
-    import estimator.perturb
-    import estimator.train as training
-    from estimator.features import CACHE_DIR
+    import estimator.data.perturb
+    import estimator.training.train as training
+    from estimator.model.features import CACHE_DIR
 
     def entries() -> dict[str, dict]:
         return {p.stem: json.loads(p.read_text()) for p in (tiny / CACHE_DIR).glob("*.json")}
@@ -571,7 +571,7 @@ def test_augmented_copies_are_cached_apart_and_trained_on(tiny: Path, monkeypatc
     def no_augment(*args, **kwargs):
         raise AssertionError("a cached copy was perturbed again")
 
-    monkeypatch.setattr(estimator.perturb, "augment", no_augment)
+    monkeypatch.setattr(estimator.data.perturb, "augment", no_augment)
     trained_on = []
     real_fit = training.fit
 
@@ -623,7 +623,7 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
 def test_a_warm_start_may_change_its_regularisation(
     tiny: Path, model_dir: Path, tmp_path, capsys, monkeypatch
 ) -> None:
-    import estimator.train as training
+    import estimator.training.train as training
 
     base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
             "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
@@ -818,9 +818,9 @@ def test_a_model_with_skip_trains_saves_and_exports(tiny: Path, tmp_path, capsys
 def test_with_skip_the_frozen_blocks_output_is_cached_and_trains_as_they_would(
     tiny: Path, trained: int
 ) -> None:
-    from estimator.backbones import preprocess
-    from estimator.network import Trunk, frozen
-    from estimator.train import _check_frozen_front, _fresh_heads, fit
+    from estimator.model.backbones import preprocess
+    from estimator.model.network import Trunk, frozen
+    from estimator.training.train import _check_frozen_front, _fresh_heads, fit
 
     backbone = load_efficientnet_lite0()
     rows = open_dataset(tiny).training_rows()
@@ -885,7 +885,7 @@ def test_a_warm_start_may_add_skip(tiny: Path, tmp_path) -> None:
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     tiny: Path, model_dir: Path, tmp_path
 ) -> None:
-    from estimator.train import _held_out
+    from estimator.training.train import _held_out
 
     files = [r.file for r in open_dataset(tiny).training_rows()]
     logged: list[str] = []
@@ -916,7 +916,7 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
 
 
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
-    from estimator.backbones import packaged_lite0_path
+    from estimator.model.backbones import packaged_lite0_path
 
     info = json.loads((model_dir / "model.json").read_text())
     base = info["weights"]["base"]
@@ -992,7 +992,7 @@ def test_corrupt_or_foreign_model_files_are_refused(
 
 
 def test_the_model_knows_how_the_robot_stood_in_its_renders(model_dir: Path, tmp_path, bundled):
-    from bridge.service import PoseService
+    from bridge.handler import PoseService
 
     estimator = PoseEstimator.load(model_dir)
     assert estimator.attitude == "rest"  # `collect`'s default, recorded in model.json
@@ -1025,7 +1025,7 @@ def _model_copy(model_dir: Path, out: Path, **dataset) -> Path:
 
 
 def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tiny, tmp_path, bundled):
-    from bridge.service import PoseService
+    from bridge.handler import PoseService
 
     assert PoseEstimator.load(model_dir).supersample == 1  # `collect`'s default, recorded
     estimator = PoseEstimator.load(_model_copy(model_dir, tmp_path / "ss", supersample=2))
@@ -1047,7 +1047,7 @@ def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tiny,
 def _in_epoch(monkeypatch, n: int, action) -> None:
     """Call `action` during the n-th epoch of the trainings that follow (counted over every
     model and repetition), as a Ctrl-C or a `kill` would come."""
-    import estimator.train as training
+    import estimator.training.train as training
 
     calls = {"n": 0}
 

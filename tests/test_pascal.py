@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 
 import scenes
-from bridge.cli import main
 from pascal.build import INSTALL_HINT, SHIPPED, PascalError, compile_script, find_fpc
 from pascal.funclist import read_funclist, unknown_calls
 from pascal.lockstep import AxisState, Host, RobotState
 from scenes import Pose2D
+from simtwo_bridge.cli import main
 
 HOST_UNIT = Path(__file__).resolve().parents[1] / "pascal" / "host" / "simtwohost.pas"
 
@@ -274,8 +274,8 @@ def bridge(tmp_path_factory):
 
 
 def test_a_headless_run_repeats_exactly(cache, bridge, bundled) -> None:
-    from bridge.sim import Sim
     from pascal.run import run_script
+    from sim.simulator import Sim
 
     binary = compile_script("route", cache)
     runs = []

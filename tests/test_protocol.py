@@ -14,12 +14,12 @@ import zlib
 import numpy as np
 import pytest
 
-from bridge import frames, protocol
+from bridge import images, protocol
 from bridge.backlog import Backlog, Job
+from bridge.cli import endpoints_from_args
 from bridge.client import Client
-from bridge.frames import decode_image, encode_image, rgb_to_simtwo_frame, simtwo_frame_to_rgb
+from bridge.images import decode_image, encode_image, rgb_to_simtwo_frame, simtwo_frame_to_rgb
 from bridge.protocol import Reply, Request
-from bridge.serve import endpoints_from_args
 from bridge.textproto import ProtocolError
 from scenes import Pose2D
 
@@ -226,7 +226,7 @@ def test_images_too_large_are_refused_by_their_header_before_decoding(monkeypatc
     def decode(*args):
         raise AssertionError("decoded")
 
-    monkeypatch.setattr(frames.cv2, "imdecode", decode)
+    monkeypatch.setattr(images.cv2, "imdecode", decode)
     for w, h in [(5000, 3750), (4096, 4097), (30000, 22500), (2**31 - 1, 1)]:
         with pytest.raises(ProtocolError, match="more than 4096 pixels a side"):
             decode_image(png_announcing(w, h), "png", None, None)
@@ -339,7 +339,7 @@ def test_backlog_answers_the_newest_first_and_pushes_out_the_oldest() -> None:
 
 
 def test_endpoints_default_to_the_loopback_interface() -> None:
-    from bridge.cli import build_parser
+    from simtwo_bridge.cli import build_parser
 
     def endpoints(*argv: str):
         return endpoints_from_args(build_parser().parse_args(["serve", "--model", "m", *argv]))

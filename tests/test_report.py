@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from estimator.metrics import ComponentMetrics, PoseMetrics, Summary, summarize
-from estimator.report import (
+from estimator.evaluation.report import (
     ERROR_HEATMAP_PNG,
     PRED_VS_TRUE_PNG,
     PREDICTION_FIELDS,
@@ -26,6 +25,7 @@ from estimator.report import (
     write_predictions,
     write_report,
 )
+from estimator.metrics import ComponentMetrics, PoseMetrics, Summary, summarize
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -20,10 +20,10 @@ from test_protocol import png_announcing, simtwo_decode
 import scenes
 from bridge import protocol
 from bridge.client import Client
-from bridge.frames import rgb_to_simtwo_frame
+from bridge.images import rgb_to_simtwo_frame
 from bridge.launch import ServerProcess, start_server
-from estimator.dataset import open_dataset
-from estimator.inference import PoseEstimator
+from estimator.data.dataset import open_dataset
+from estimator.model.inference import PoseEstimator
 from scenes import Pose2D
 
 MAX_WAIT_MS = 100.0

@@ -15,15 +15,9 @@ import zmq
 
 import scenes
 from bridge.camera_stream import CameraStream
-from bridge.drive import (
-    Sample,
-    SlippingEncoders,
-    Trajectory,
-    bridge_source,
-    drive_route,
-    errors,
-)
-from bridge.ekf import (
+from bridge.launch import start_server
+from estimator.estimate import Estimate
+from estimator.tracking.ekf import (
     ESTIMATE_NOISE_FACTOR,
     FilterNoise,
     Odometry,
@@ -31,13 +25,19 @@ from bridge.ekf import (
     noise_for_model,
     odometry_of,
 )
-from bridge.launch import start_server
-from bridge.motor import AxisState, motor_torque, volts_for_speed
-from bridge.route import Route, RouteError, Waypoint, load_route
-from bridge.sim import CameraPublisher, Sim
-from estimator.estimate import Estimate
 from scenes import Pose2D
 from scenes.model import Drive, Motor
+from sim.closed_loop import (
+    Sample,
+    SlippingEncoders,
+    Trajectory,
+    bridge_source,
+    drive_route,
+    errors,
+)
+from sim.motor import AxisState, motor_torque, volts_for_speed
+from sim.route import Route, RouteError, Waypoint, load_route
+from sim.simulator import CameraPublisher, Sim
 
 AGV = Drive(motor=Motor(ri=6.1, li=3.4e-3, ki=0.2585, vmax=8.2, imax=3.0), gear_ratio=1.0,
             encoder_ppr=360, friction_bv=0.0012, friction_fc=0.0169)  # fmt: skip
@@ -347,7 +347,7 @@ def test_a_route_driven_with_the_estimator_over_the_bridge(
     model_dir: Path, sim_scene, tiny: Path, tmp_path: Path
 ) -> None:
     from bridge.client import Client
-    from estimator.dataset import open_dataset
+    from estimator.data.dataset import open_dataset
 
     # The tiny model knows the 4 cm square at the field centre only: drive inside it.
     rows = open_dataset(tiny).training_rows()
@@ -375,7 +375,7 @@ def test_a_route_driven_with_the_estimator_over_the_bridge(
 
 
 def test_the_demo_runs_on_the_bundled_scene(tmp_path: Path, capsys) -> None:
-    from bridge.cli import main
+    from simtwo_bridge.cli import main
 
     status = main(["demo", "--out", str(tmp_path), "--poses", "12", "--seconds", "4", "--quiet"])
     out = capsys.readouterr().out
@@ -387,7 +387,7 @@ def test_the_demo_runs_on_the_bundled_scene(tmp_path: Path, capsys) -> None:
 
 
 def test_the_sim_command_names_a_bad_route_file(tmp_path: Path, capsys) -> None:
-    from bridge.cli import main
+    from simtwo_bridge.cli import main
 
     bad = tmp_path / "route.toml"
     bad.write_text("[[waypoint]]\nx = 0.1\n")

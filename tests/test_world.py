@@ -72,7 +72,7 @@ def _elevation(camera) -> float:
 
 
 def test_at_rest_the_agv_stands_as_the_physics_settles_it(bundled: scenes.Scene) -> None:
-    from bridge.sim import Sim
+    from sim.simulator import Sim
 
     pose = scenes.Pose2D(0.1, -0.2, 0.7)
     with scenes.World(bundled, width=64, height=48, attitude="rest") as rest, scenes.World(

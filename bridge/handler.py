@@ -1,0 +1,178 @@
+"""Answering one pose query: find the image it is about, estimate, time it.
+
+The image comes from one of three places: rendered in the server's PyBullet mirror of the
+scene at the pose the request gives (co-simulation: SimTwo's physics, this camera); sent with
+the request; or the newest frame of SimTwo's camera stream. Not thread-safe: the server calls
+it from one worker thread.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Hashable
+from pathlib import Path
+
+import numpy as np
+
+import scenes
+from bridge.camera_stream import CameraStream
+from bridge.images import decode_image
+from bridge.protocol import Reply, Request, error_reply
+from bridge.textproto import ProtocolError
+from estimator.model.inference import PoseEstimator
+from estimator.tracking.ekf import PoseFilter, noise_for_model, odometry_of
+from scenes import Pose2D
+
+MAX_FILTERS = 64  # clients with a pose filter at once
+
+
+class PoseService:
+    """An estimator and the mirror world it renders requested poses in.
+
+    The mirror renders at the model's input size, as the training images were rendered.
+    """
+
+    def __init__(
+        self,
+        estimator: PoseEstimator,
+        scene: scenes.Scene,
+        camera: CameraStream | None = None,
+        renderer: str = "tiny",
+    ) -> None:
+        self.estimator = estimator
+        self.scene = scene
+        self.camera = camera
+        width, height = estimator.input_size
+        self.world = scenes.World(
+            scene,
+            width=width,
+            height=height,
+            renderer=renderer,
+            attitude=estimator.attitude,
+            supersample=estimator.supersample,
+        )  # as in the training renders
+        # One pose filter per client that sends odometry; the oldest is dropped past the cap.
+        self._filters: OrderedDict[Hashable, PoseFilter] = OrderedDict()
+        self._filters_lock = threading.Lock()
+        self._noise = noise_for_model(estimator.info.get("metrics", {}))
+        self._odometry = None
+        if scene.camera is not None:
+            # not a differential drive: requests with odometry get an error reply
+            with contextlib.suppress(ValueError, KeyError):
+                self._odometry = odometry_of(scene.robots[scene.camera.robot])
+
+    @classmethod
+    def open(
+        cls,
+        model: str | Path,
+        scene: str | Path | None = None,
+        camera: CameraStream | None = None,
+        renderer: str = "tiny",
+        runtime: str = "onnx",
+        threads: int | None = None,
+        fuse_markers: bool = False,
+    ) -> PoseService:
+        """Load `model` (a CNN model directory, a baseline directory, or ``analytic``:
+        `estimator.markers.baselines.load_estimator`) and `scene` (default: the bundled scene);
+        warns when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`.
+        fuse_markers: average a CNN's pose with the scene's markers' where they agree
+        (`estimator.markers.fusion`)."""
+        from estimator.markers.baselines import load_estimator
+
+        loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
+        estimator = load_estimator(model, loaded, runtime, threads)
+        if fuse_markers:
+            from estimator.markers.fusion import with_markers
+
+            estimator = with_markers(estimator, loaded)
+        return cls(estimator, loaded, camera, renderer)
+
+    def close(self) -> None:
+        """Disconnect the mirror world."""
+        self.world.close()
+
+    def answer(self, request: Request, received: float, client: Hashable = None) -> Reply:
+        """The reply to `request` from `client`, which arrived at `received`
+        (time.monotonic() seconds). With odometry, the client's pose filter moves by it and
+        takes the estimate; the reply carries the filtered pose.
+
+        Bad images and missing camera frames give error replies; other errors propagate.
+        """
+        try:
+            if request.odometry is not None and self._odometry is None:
+                raise ProtocolError("odometry given, but the scene's camera robot has no two "
+                                    "driven wheels to apply it to")  # fmt: skip
+            rgb, captured = self._image(request, received)
+            estimate = self.estimator.predict(rgb)
+        except (ProtocolError, ValueError) as e:
+            self.advance(request, client)
+            return error_reply(request.seq, str(e))
+        filtered = None
+        if request.odometry is not None:
+            filtered = self._filter(request, client, estimate.pose, not estimate.ambiguous)
+        now = time.monotonic()
+        return Reply(
+            filtered=filtered,
+            seq=request.seq,
+            x=estimate.x,
+            y=estimate.y,
+            theta=estimate.theta,
+            valid=not estimate.ambiguous,
+            markers=estimate.markers,
+            ms=(now - received) * 1000.0,
+            age_ms=(now - captured) * 1000.0,
+        )
+
+    def advance(self, request: Request, client: Hashable) -> None:
+        """Move `client`'s filter by the odometry of a request that gets no estimate (rejected
+        as busy or stale, or failed), so that no wheel motion is lost. Thread-safe."""
+        if request.odometry is None or self._odometry is None:
+            return
+        with self._filters_lock:
+            filt = self._filters.get(client)
+            if filt is not None:
+                filt.predict(*request.odometry)
+
+    def _filter(self, request: Request, client: Hashable, pose: Pose2D, valid: bool):
+        """The client's filtered pose after this request's odometry and estimate; a new
+        filter starts at the first valid estimate (None until then)."""
+        with self._filters_lock:
+            filt = self._filters.get(client)
+            if filt is None:
+                if not valid:
+                    return None
+                filt = PoseFilter(pose, self._odometry, self._noise,
+                                  start_sigma=(self._noise.estimate_xy,
+                                               self._noise.estimate_theta))  # fmt: skip
+                self._filters[client] = filt
+                while len(self._filters) > MAX_FILTERS:
+                    self._filters.popitem(last=False)
+            else:
+                self._filters.move_to_end(client)
+                filt.predict(*request.odometry)
+                filt.update(pose, ambiguous=not valid)
+            return filt.pose
+
+    def _image(self, request: Request, received: float) -> tuple[np.ndarray, float]:
+        """The request's image and when it was taken (time.monotonic() seconds)."""
+        if request.pose is not None:
+            rgb = self.world.render(request.pose)
+            return rgb, time.monotonic()
+        if request.image is not None:
+            rgb = decode_image(request.image, request.format, request.width, request.height)
+            return rgb, received
+        if self.camera is None:
+            raise ProtocolError(
+                "the request has no pose and this server reads no camera stream "
+                "(start it with --simtwo-camera tcp://HOST:9899)"
+            )
+        frame = self.camera.newest()
+        if frame is None:
+            raise ProtocolError(
+                f"no frame from SimTwo's camera stream {self.camera.endpoint} yet (is the "
+                "Cameras window open, with transport ZMQ and Send ticked?)"
+            )
+        return frame.rgb(), frame.received

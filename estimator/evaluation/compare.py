@@ -1,0 +1,560 @@
+"""`simtwo-bridge compare`: every pose method on the same test images, as the paper's Table 1.
+
+The protocol: the dataset's usable images are split as `train` splits them (80/10/10, seeds
+`seed`, `seed + 1`, …); the first split's test part is the CNN model's own (its split.json)
+when the model was trained on this dataset or another render of its poses, so that every
+measured row of the first split is scored on images no method learnt from. The marker map
+and the forest learn from the other 90 % of each split (they have no use for a validation
+part); the analytic baseline learns nothing. CNN models cannot be retrained here: they are
+scored on the first split alone.
+
+A marker method answers only for images in which it decodes a marker that gives a plausible
+pose; its metrics are over the images it answers, and the share it answers is a column of its
+own. A second table scores every method on the images all of them answer.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
+from tqdm import tqdm
+
+from estimator.data.dataset import MANIFEST, Dataset, open_dataset
+from estimator.data.perturb import perturb_all, shifted_markers, standard
+from estimator.evaluation.evaluate import scored_files
+from estimator.markers.baselines import (
+    MarkerBaseline,
+    analytic,
+    observe,
+    save_baseline,
+    train_baseline,
+)
+from estimator.markers.pnp import Sighting
+from estimator.metrics import (
+    PoseMetrics,
+    heading_errors,
+    jsonable,
+    pose_metrics,
+    position_errors,
+    summarize,
+)
+from estimator.model.export import ONNX_FILE
+from estimator.model.features import file_sha256, load_image
+from estimator.training.train import split_indices
+
+SPLIT_FRACTIONS = (0.8, 0.1, 0.1)
+# The paper's figures (Table 1, whole field, 3 runs; its reference [2]'s random forest, which
+# it quotes without spread or RMSE), in m and degrees.
+REPORTED = {
+    "paper: CNN (VGG16), Table 1": {
+        "x.mae": (0.0100, 0.0029), "y.mae": (0.0070, 0.0017), "theta.mae": (6.05, 2.72),
+        "x.rmse": (0.0211, 0.0091), "y.rmse": (0.0142, 0.0028), "theta.rmse": (11.79, 5.05),
+    },
+    "paper: random forest [2]": {"x.mae": (0.007, None), "y.mae": (0.006, None),
+                                 "theta.mae": (3.05, None)},
+}  # fmt: skip
+MARKER_ERRORS_M = (0.002, 0.005, 0.010)
+ROBUST_IMAGES = 300
+
+
+@dataclass
+class Row:
+    """One method's results: metrics per split over the images it answered, and the share
+    of test images it answered, per split; inference ms per image (from RGB) and size (MB)."""
+
+    name: str
+    source: str  # "measured", "reported" or "not measured"
+    runs: list[PoseMetrics] = field(default_factory=list)
+    answered: list[float] = field(default_factory=list)
+    ms: float | None = None
+    mb: float | None = None
+    note: str = ""
+    reported: dict[str, tuple[float, float | None]] | None = None
+
+    def stat(self, key: str) -> tuple[float, float | None]:
+        if self.reported is not None:
+            return self.reported.get(key, (math.nan, None))
+        if not self.runs:
+            return math.nan, None
+        s = summarize(self.runs)
+        m, sd = s.stat(key)
+        return m, (sd if len(self.runs) > 1 else None)
+
+
+@dataclass
+class Method:
+    """A measured method: its name, how to pose images (RGB list → (N, 3), NaN rows where it
+    gives none), and its size."""
+
+    name: str
+    predict: Callable[[list[np.ndarray]], np.ndarray]
+    mb: float | None
+    baseline: MarkerBaseline | None = None
+
+
+def compare(
+    dataset: str | Path,
+    heldout: Sequence[str | Path],
+    models: Sequence[str | Path],
+    out: str | Path,
+    *,
+    repeats: int = 3,
+    seed: int = 0,
+    trees: int = 100,
+    route: str | Path | None = None,
+    robust_images: int = ROBUST_IMAGES,
+    fuse_markers: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the comparison and write comparison.md, comparison.json, robustness.png and the
+    first split's baselines (analytic/, marker-map/, forest/) into `out`. Returns the JSON.
+    `fuse_markers`: each CNN model is also scored fused with the analytic marker method
+    (`estimator.markers.fusion`), as a method of its own."""
+    import scenes
+    from estimator.markers.fusion import with_markers
+
+    if fuse_markers and not models:
+        raise ValueError("fusing with the markers needs a CNN model (--model)")
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = open_dataset(dataset)
+    scene = scenes.load(ds.info["scene"]["path"])
+    attitude = ds.info.get("attitude", "placed")
+    supersample = ds.info.get("supersample", 1)  # the renders' samples per pixel
+    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    rows = ds.training_rows(None)
+    files = [r.file for r in rows]
+    poses = np.array([(r.x, r.y, r.theta) for r in rows])
+    log(f"{ds.folder}: {len(files)} usable images, {size[0]}×{size[1]}, robot {attitude}")
+    cnns = [_load_cnn(m, scene) for m in models]
+    # What runs fused is the CNN's graph: the markers add nothing to its size.
+    fused = (
+        [(f"{n} + markers", with_markers(e, scene), mb) for n, e, mb in cnns]
+        if fuse_markers
+        else []
+    )
+    seen = observe(ds.folder, files, progress, "markers")
+    tests = _test_parts(ds, files, cnns, repeats, seed)
+    cnns += fused
+    result_rows: dict[str, Row] = {}
+    first: dict[str, np.ndarray] = {}  # first split's predictions per method
+    baselines: list[Method] = []  # the first split's
+    for r, test in enumerate(tests):
+        train = np.setdiff1d(np.arange(len(files)), test)
+        split = [
+            _marker_method(analytic(scene, attitude)),
+            _marker_method(train_baseline("marker-map", scene, attitude, size,
+                                          [seen[i] for i in train], poses[train],
+                                          supersample=supersample)),
+            _marker_method(train_baseline("forest", scene, attitude, size, [seen[i] for i in train],
+                                          poses[train], seed=seed + r, trees=trees,
+                                          supersample=supersample)),
+        ]  # fmt: skip
+        log(f"split {r + 1}/{len(tests)}: {len(train)} images to learn from, {len(test)} to test")
+        for m in split:
+            pred = m.baseline.locate_all([seen[i] for i in test], size)
+            _score(result_rows, m.name, poses[test], pred)
+            if r == 0:
+                first[m.name] = pred
+        if r == 0:
+            baselines = split
+    methods = list(baselines)
+    images = None
+    for name, est, mb in cnns:
+        if images is None:
+            images = _images(ds, [files[i] for i in tests[0]], progress)
+        m = Method(name, est.predict_batch, mb)
+        methods.append(m)
+        pred = _batched(m.predict, images)
+        _score(result_rows, name, poses[tests[0]], pred)
+        first[name] = pred
+    for m in baselines:
+        b = m.baseline
+        b.info["metrics"] = {"mean": _medians(poses[tests[0]], first[m.name])}
+        b.info["dataset"] = {"path": str(ds.folder.resolve()),
+                             "manifest_sha256": file_sha256(ds.folder / MANIFEST),
+                             "sampling": ds.info.get("sampling")}  # fmt: skip
+        folder = save_baseline(out / b.method, b)
+        test_files = [files[i] for i in tests[0]]
+        (folder / "split.json").write_text(json.dumps({"test": test_files}) + "\n")
+        m.mb = sum(p.stat().st_size for p in folder.iterdir()) / 1e6
+    timing_images = images[:20] if images is not None else _images(
+        ds, [files[i] for i in tests[0][:20]], False)  # fmt: skip
+    for m in methods:
+        row = result_rows[m.name]
+        row.ms, row.mb = _time(m.predict, timing_images), m.mb
+    table_rows = [Row(n, "reported", reported=v) for n, v in REPORTED.items()]
+    if not any(_is_paper(est) for _, est, _ in cnns):
+        table_rows.append(Row("CNN, paper preset (VGG16)", "not measured",
+                              note="needs VGG16's ImageNet weights: train --preset paper "
+                              "--weights FILE, then --model"))  # fmt: skip
+    table_rows += list(result_rows.values())
+    if route is not None:
+        table_rows += _route_rows(scene, route, cnns, baselines[:1], progress, log)
+    common = _common(first, poses[tests[0]])
+    held = {}
+    for h in heldout:
+        held[Path(h).name] = _heldout(h, methods, progress)
+    # A random sample of the test part: its order is the files' (rows of the field), so the
+    # first images would all lie at one end of it.
+    pick = np.sort(np.random.default_rng(seed).permutation(len(tests[0]))[:robust_images])
+    robust_idx = tests[0][pick]
+    if images is not None:
+        robust_imgs = [images[i] for i in pick]
+    else:
+        robust_imgs = _images(ds, [files[i] for i in robust_idx], progress)
+    clean = {name: pred[pick] for name, pred in first.items()}
+    robustness = _robustness(methods, robust_imgs, poses[robust_idx], clean, seed, progress)
+    robustness.update(_marker_errors(baselines[0].baseline, [seen[i] for i in robust_idx],
+                                     poses[robust_idx], clean[baselines[0].name], size,
+                                     seed))  # fmt: skip
+    content = {
+        "dataset": str(ds.folder.resolve()),
+        "images": len(files),
+        "image_size": list(size),
+        "attitude": attitude,
+        "splits": [len(t) for t in tests],
+        "rows": [_row_json(r) for r in table_rows],
+        "common": common,
+        "heldout": held,
+        "robustness": robustness,
+    }
+    content = jsonable(content)
+    (out / "comparison.json").write_text(json.dumps(content, indent=1, allow_nan=False) + "\n")
+    plot_robustness(robustness, out / "robustness.png")
+    (out / "comparison.md").write_text(report_text(content, table_rows))
+    return content
+
+
+# --- the methods ---------------------------------------------------------------------------
+
+
+def _marker_method(b: MarkerBaseline) -> Method:
+    return Method(b.name, b.predict_batch, None, b)  # its size is known once it is saved
+
+
+def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
+    from estimator.model.inference import PoseEstimator
+
+    est = PoseEstimator.load(model, scene.content_hash, runtime="onnx")
+    preset = est.info.get("training", {}).get("config", {}).get("preset", "default")
+    name = f"CNN, {preset} preset ({Path(model).name})"
+    # The size of what runs: the whole network's ONNX graph (weights.pt leaves out the
+    # packaged backbone's tensors, so its size is not the model's).
+    graph = est.loaded.folder / ONNX_FILE
+    return name, est, graph.stat().st_size / 1e6 if graph.is_file() else None
+
+
+def _is_paper(est) -> bool:
+    return est.info.get("training", {}).get("config", {}).get("preset") == "paper"
+
+
+def _test_parts(ds: Dataset, files: list[str], cnns, repeats: int, seed: int) -> list[np.ndarray]:
+    """Test indices per split; the first is the first CNN's own when it learnt this dataset
+    or another render of its poses (`scored_files`)."""
+    parts = [split_indices(len(files), SPLIT_FRACTIONS, seed + r)[2] for r in range(repeats)]
+    for _, est, _ in cnns[:1]:
+        held, is_test = scored_files(est.loaded.folder, est.info, ds, None)
+        if is_test:
+            names = set(held)
+            parts[0] = np.array([i for i, f in enumerate(files) if f in names])
+    return parts
+
+
+def _score(rows: dict[str, Row], name: str, true: np.ndarray, pred: np.ndarray) -> None:
+    ok = np.isfinite(pred).all(axis=1)
+    row = rows.setdefault(name, Row(name, "measured"))
+    row.answered.append(float(ok.mean()))
+    if ok.any():
+        row.runs.append(pose_metrics(true[ok], pred[ok]))
+
+
+def _medians(true: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    """The filter's noise figures (`estimator.tracking.ekf.noise_for_model`) from answered
+    images."""
+    ok = np.isfinite(pred).all(axis=1)
+    if not ok.any():
+        return {}
+    t, p = true[ok], pred[ok]
+    return {"p50_pos_m": float(np.median(position_errors(t, p))),
+            "p50_theta_deg": float(np.median(np.abs(heading_errors(t, p))))}  # fmt: skip
+
+
+def _images(ds: Dataset, files: list[str], progress: bool) -> list[np.ndarray]:
+    bar = tqdm(files, desc="images", unit="image", disable=not progress, leave=False)
+    return [load_image(ds.folder / f) for f in bar]
+
+
+def _batched(predict: Callable, images: list[np.ndarray], batch: int = 64) -> np.ndarray:
+    parts = [predict(images[i : i + batch]) for i in range(0, len(images), batch)]
+    return np.concatenate(parts).reshape(-1, 3) if parts else np.zeros((0, 3))
+
+
+def _time(predict: Callable, images: list[np.ndarray]) -> float:
+    """Median ms per image at batch 1, from RGB (marker detection included)."""
+    predict(images[:1])  # warm-up
+    times = []
+    for im in images:
+        t0 = time.perf_counter()
+        predict([im])
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1000)
+
+
+def _common(first: dict[str, np.ndarray], true: np.ndarray) -> dict[str, Any]:
+    """Every method on the first split's images that all of them answered."""
+    ok = np.all([np.isfinite(p).all(axis=1) for p in first.values()], axis=0)
+    out: dict[str, Any] = {"images": int(ok.sum()), "of": len(true), "methods": {}}
+    if ok.any():
+        for name, pred in first.items():
+            out["methods"][name] = pose_metrics(true[ok], pred[ok]).to_dict()
+    return out
+
+
+def _heldout(folder: str | Path, methods: list[Method], progress: bool) -> dict[str, Any]:
+    ds = open_dataset(folder)
+    rows = ds.training_rows(None)
+    true = np.array([(r.x, r.y, r.theta) for r in rows])
+    images = _images(ds, [r.file for r in rows], progress)
+    out: dict[str, Any] = {"images": len(rows), "methods": {}}
+    for m in methods:
+        pred = _batched(m.predict, images)
+        ok = np.isfinite(pred).all(axis=1)
+        out["methods"][m.name] = {
+            "answered": float(ok.mean()),
+            "metrics": pose_metrics(true[ok], pred[ok]).to_dict() if ok.any() else None,
+        }
+    return out
+
+
+# --- robustness ----------------------------------------------------------------------------
+
+
+def _errors(true: np.ndarray, pred: np.ndarray, clean: np.ndarray) -> dict[str, float]:
+    """Share of images answered; mean position error (mm) and mean |θ error| (°) over the
+    images answered both here and without the perturbation (`clean`), so that a change of
+    error is not a change of which images are answered."""
+    ok = np.isfinite(pred).all(axis=1)
+    both = ok & np.isfinite(clean).all(axis=1)
+    if not both.any():
+        return {"answered": float(ok.mean()), "pos_mm": math.nan, "theta_deg": math.nan}
+    t, p = true[both], pred[both]
+    return {"answered": float(ok.mean()),
+            "pos_mm": float(position_errors(t, p).mean() * 1000),
+            "theta_deg": float(np.abs(heading_errors(t, p)).mean())}  # fmt: skip
+
+
+def _robustness(
+    methods: list[Method],
+    images: list[np.ndarray],
+    true: np.ndarray,
+    clean: dict[str, np.ndarray],
+    seed: int,
+    progress: bool,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """Per perturbation ("clean" first), per method: `_errors`. `clean`: each method's poses
+    of the unperturbed `images`."""
+    out = {"clean": {m.name: _errors(true, clean[m.name], clean[m.name]) for m in methods}}
+    suite = standard()
+    bar = tqdm(suite, desc="robustness", unit="perturbation", disable=not progress, leave=False)
+    for p in bar:
+        imgs = perturb_all(images, p, seed)
+        out[p.name] = {m.name: _errors(true, _batched(m.predict, imgs), clean[m.name])
+                       for m in methods}  # fmt: skip
+    return out
+
+
+def _marker_errors(
+    b: MarkerBaseline,
+    seen: list[list[Sighting]],
+    true: np.ndarray,
+    clean: np.ndarray,
+    size: tuple[int, int],
+    seed: int,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """The analytic baseline with its marker map off by ±2, ±5, ±10 mm; `clean`: its poses
+    with the exact map."""
+    out = {}
+    exact = b.corners
+    try:
+        for e in MARKER_ERRORS_M:
+            b.corners = shifted_markers(exact, e, seed)
+            pred = b.locate_all(seen, size)
+            out[f"marker poses ±{e * 1000:g} mm"] = {b.name: _errors(true, pred, clean)}
+    finally:
+        b.corners = exact
+    return out
+
+
+def plot_robustness(robustness: dict, path: str | Path) -> Path:
+    """Mean position error per perturbation and method (over the images answered with and
+    without it), as grouped bars (log scale), with the share of images answered printed where
+    it is under 100 %."""
+    names = list(robustness)
+    methods = list(dict.fromkeys(m for v in robustness.values() for m in v))
+    fig = Figure(figsize=(max(8.0, 0.75 * len(names)), 4.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    width = 0.8 / max(1, len(methods))
+    for j, m in enumerate(methods):
+        xs = [i + (j - (len(methods) - 1) / 2) * width for i in range(len(names))]
+        ys = [robustness[n].get(m, {}).get("pos_mm", math.nan) for n in names]
+        ax.bar(xs, ys, width, label=m)
+        for x, n in zip(xs, names, strict=True):
+            share = robustness[n].get(m, {}).get("answered")
+            if share is not None and share < 0.995:
+                ax.text(x, 1.02, f"{share:.0%}", rotation=90, ha="center", va="bottom",
+                        fontsize=6, transform=ax.get_xaxis_transform())  # fmt: skip
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.yaxis.set_minor_formatter(ScalarFormatter())
+    ax.set_xticks(range(len(names)), names, rotation=40, ha="right", fontsize=8)
+    ax.set_ylabel("mean position error [mm]")
+    ax.set_title("Robustness: position error under perturbations (share answered above)",
+                 pad=38)  # fmt: skip
+    ax.grid(axis="y", alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+# --- the route -----------------------------------------------------------------------------
+
+
+def _route_rows(scene, route, cnns, analytic_methods, progress, log) -> list[Row]:
+    """Each CNN (and the analytic baseline) with the pose filter, driving `route` in the
+    Python sim: the filter's errors against the true pose, every control period."""
+    from estimator.tracking.ekf import noise_for_model
+    from sim.closed_loop import drive_route, local_source
+    from sim.route import load_route
+    from sim.simulator import Sim
+
+    rows = []
+    plan = load_route(route)
+    for name, est, _ in [*cnns, *((m.name, m.baseline, None) for m in analytic_methods)]:
+        log(f"driving {Path(route).name} with {name} and the filter")
+        with Sim(scene, image_size=est.input_size, supersample=est.supersample) as sim:
+            noise = noise_for_model(est.info.get("metrics", {}))
+            run = drive_route(sim, plan, local_source(est), noise=noise)
+        true = np.array([(s.true.x, s.true.y, s.true.theta) for s in run.samples])
+        filt = np.array([(s.filtered.x, s.filtered.y, s.filtered.theta) for s in run.samples])
+        rows.append(Row(f"{name} + filter, along {Path(route).name}", "measured",
+                        [pose_metrics(true, filt)], [1.0],
+                        note=f"{len(run.reached)}/{len(plan.waypoints)} waypoints; every "
+                        "control period of the drive, not the test images"))  # fmt: skip
+    return rows
+
+
+# --- the report ----------------------------------------------------------------------------
+
+_COLS = [("x.mae", 1000, 1), ("y.mae", 1000, 1), ("theta.mae", 1, 2), ("x.rmse", 1000, 1),
+         ("y.rmse", 1000, 1), ("theta.rmse", 1, 2), ("x.nrmse", 1, 3), ("y.nrmse", 1, 3),
+         ("theta.nrmse", 1, 3), ("x.r2", 1, 3), ("y.r2", 1, 3), ("theta.r2", 1, 3)]  # fmt: skip
+_HEAD = ["MAE x [mm]", "MAE y [mm]", "MAE θ [°]", "RMSE x [mm]", "RMSE y [mm]", "RMSE θ [°]",
+         "NRMSE x", "NRMSE y", "NRMSE θ", "R² x", "R² y", "R² θ"]  # fmt: skip
+
+
+def _cell(m: float, s: float | None, scale: float, d: int) -> str:
+    if m is None or not math.isfinite(m):
+        return ""
+    text = f"{m * scale:.{d}f}"
+    return text if s is None or not math.isfinite(s) else f"{text} ± {s * scale:.{d}f}"
+
+
+def methods_table(rows: list[Row]) -> str:
+    """The comparison in the layout of the paper's Table 1, a row per method (Markdown)."""
+    head = ["method", "source", "splits", *_HEAD, "answered", "ms / image", "size [MB]"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join([":--"] * 3 + ["--:"] * 15) + "|"]
+    for r in rows:
+        cells = [_cell(*r.stat(k), scale, d) for k, scale, d in _COLS]
+        answered = f"{np.mean(r.answered):.1%}" if r.answered else ""
+        ms = f"{r.ms:.1f}" if r.ms is not None else ""
+        mb = f"{r.mb:.2f}" if r.mb is not None else ""
+        splits = str(len(r.runs)) if r.runs else ""
+        source = r.source if not r.note else f"{r.source}: {r.note}"
+        lines.append("| " + " | ".join([r.name, source, splits, *cells, answered, ms, mb]) + " |")
+    return "\n".join(lines)
+
+
+def report_text(content: dict, rows: list[Row]) -> str:
+    lines = [
+        "# Pose methods compared",
+        "",
+        f"Dataset {content['dataset']}: {content['images']} usable images, "
+        f"{content['image_size'][0]}×{content['image_size'][1]} px, robot {content['attitude']}; "
+        f"test parts of {', '.join(map(str, content['splits']))} images. Metrics over the images "
+        "each method answered (mean ± std over the splits it ran); x, y in mm, θ in degrees, "
+        "on the circle.",
+        "",
+        methods_table(rows),
+        "",
+    ]
+    common = content["common"]
+    if common["methods"]:
+        lines += [f"## On the {common['images']} of {common['of']} first-split test images "
+                  "every method answered", "", _small_table(common["methods"]), ""]  # fmt: skip
+    for name, h in content["heldout"].items():
+        scored = {m: v["metrics"] for m, v in h["methods"].items() if v["metrics"]}
+        shares = {m: v["answered"] for m, v in h["methods"].items()}
+        lines += [f"## Off-grid: {name} ({h['images']} images)", "",
+                  _small_table(scored, shares), ""]  # fmt: skip
+    lines += ["## Robustness", "", robustness_table(content["robustness"]), "",
+              "![robustness](robustness.png)", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _small_table(metrics: dict[str, dict], answered: dict[str, float] | None = None) -> str:
+    head = ["method", "MAE x [mm]", "MAE y [mm]", "MAE θ [°]", "RMSE x [mm]", "RMSE y [mm]",
+            "RMSE θ [°]", "p50 / p95 position [mm]", "answered"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|:--|" + "--:|" * (len(head) - 1)]
+    for name, m in metrics.items():
+        x, y, t = m["x"], m["y"], m["theta"]
+        share = f"{answered[name]:.1%}" if answered else ""
+        lines.append(
+            f"| {name} | {x['mae'] * 1000:.1f} | {y['mae'] * 1000:.1f} | {t['mae']:.2f} | "
+            f"{x['rmse'] * 1000:.1f} | {y['rmse'] * 1000:.1f} | {t['rmse']:.2f} | "
+            f"{m['p50_pos_m'] * 1000:.1f} / {m['p95_pos_m'] * 1000:.1f} | {share} |"
+        )
+    return "\n".join(lines)
+
+
+def robustness_table(robustness: dict) -> str:
+    """Mean position error (mm) with its growth over the clean images, mean |θ error| (°),
+    both over the images answered with and without the perturbation, and the share answered,
+    per perturbation and method."""
+    methods = list(dict.fromkeys(m for v in robustness.values() for m in v))
+    clean = robustness.get("clean", {})
+    lines = ["| perturbation | " + " | ".join(methods) + " |",
+             "|:--|" + "--:|" * len(methods)]  # fmt: skip
+    for name, per in robustness.items():
+        cells = []
+        for m in methods:
+            e = per.get(m)
+            if e is None:
+                cells.append("")
+                continue
+            base = clean.get(m, {}).get("pos_mm")
+            growth = e["pos_mm"] / base if base and math.isfinite(e["pos_mm"]) else math.nan
+            g = f" (×{growth:.2f})" if name != "clean" and math.isfinite(growth) else ""
+            cells.append(f"{e['pos_mm']:.1f} mm{g}, {e['theta_deg']:.2f}°, {e['answered']:.0%}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _row_json(r: Row) -> dict[str, Any]:
+    keys = [k for k, _, _ in _COLS]
+    return {"name": r.name, "source": r.source, "note": r.note, "splits": len(r.runs),
+            "answered": r.answered, "ms": r.ms, "mb": r.mb,
+            "stats": {k: r.stat(k) for k in keys}}  # fmt: skip

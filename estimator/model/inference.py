@@ -1,0 +1,139 @@
+"""Pose estimation from one camera image with a trained model directory."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from estimator.estimate import Estimate
+from estimator.model.modeldir import LoadedModel, load_model
+from estimator.options import RUNTIMES
+from scenes.loader import BUNDLED_SCENE
+from scenes.markers import aruco_detector, decoded_ids
+
+log = logging.getLogger(__name__)
+# The pose model shipped for the bundled scene (how it was made: docs/estimator.md).
+BUNDLED_MODEL = BUNDLED_SCENE / "model"
+
+
+class PoseEstimator:
+    """A loaded pose model: `predict(rgb)` → Estimate.
+
+    Images are RGB uint8 (H, W, 3), row 0 at the top. Any size with the camera's 4:3 field of
+    view is accepted (SimTwo's 640×480 frames included): it is shrunk to the model's input size
+    by area averaging; markers are counted on the image as given.
+    """
+
+    def __init__(
+        self, loaded: LoadedModel, runtime: str = "torch", threads: int | None = None
+    ) -> None:
+        if runtime not in RUNTIMES:
+            raise ValueError(f"unknown runtime {runtime!r}; choose {' or '.join(RUNTIMES)}")
+        self.loaded = loaded
+        self.model = loaded.model
+        self.info = loaded.info
+        self.input_size = loaded.input_size
+        self.attitude = loaded.attitude
+        # Samples per pixel along each axis of the training renders (`scenes.World`): renders
+        # made for this model must match.
+        self.supersample = loaded.info.get("dataset", {}).get("supersample", 1)
+        self.runtime = runtime
+        self._detector = aruco_detector()
+        self._session = None
+        if runtime == "onnx":
+            from estimator.model.export import onnx_session
+
+            self._session = onnx_session(loaded, threads)
+
+    @classmethod
+    def load(
+        cls,
+        folder: str | Path,
+        scene_hash: str | None = None,
+        runtime: str = "torch",
+        threads: int | None = None,
+    ) -> PoseEstimator:
+        """Read a model directory; warn when `scene_hash` is not the scene it was trained on.
+
+        runtime: "torch" runs the network in PyTorch; "onnx" runs the same graph in
+        onnxruntime (several times faster on a CPU; the graph is cached in the directory).
+        threads: onnxruntime's intra-op threads (PyTorch's are set with torch.set_num_threads).
+        """
+        estimator = cls(load_model(folder), runtime, threads)
+        trained_on = estimator.info.get("dataset", {}).get("scene_hash")
+        if scene_hash is not None and trained_on not in (None, scene_hash):
+            log.warning(
+                "%s was trained on another scene (hash %s…, this one %s…): expect poor estimates",
+                folder, str(trained_on)[:12], scene_hash[:12],
+            )  # fmt: skip
+        return estimator
+
+    def prepare(self, rgb: np.ndarray) -> np.ndarray:
+        """`rgb` at the model's input size (float32 H×W×3, values 0–255)."""
+        rgb = np.asarray(rgb)
+        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
+        if (rgb.shape[1], rgb.shape[0]) != self.input_size:
+            (w, h), (mw, mh) = (rgb.shape[1], rgb.shape[0]), self.input_size
+            if abs(w * mh - h * mw) > 0.01 * h * mw:  # resizing would distort the view
+                raise ValueError(
+                    f"a {w}×{h} image does not show the camera's field of view: the model "
+                    f"takes {mw}×{mh} and images of that aspect ratio (SimTwo's 640×480)"
+                )
+            rgb = cv2.resize(rgb, self.input_size, interpolation=cv2.INTER_AREA)
+        return rgb.astype(np.float32)
+
+    def count_markers(self, rgb: np.ndarray) -> int:
+        """ArUco markers decoded in the image (the dataset's ambiguity test, on this image)."""
+        return len(decoded_ids(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), self._detector))
+
+    @torch.inference_mode()
+    def predict_batch(self, images: list[np.ndarray] | np.ndarray) -> np.ndarray:
+        """Poses (N, 3) of (x m, y m, theta rad) for N RGB images; no marker count."""
+        batch = np.stack([self.prepare(im) for im in images])
+        if self._session is not None:
+            return self._session.run(None, {"rgb": batch})[0].astype(np.float64)
+        return self.model(torch.from_numpy(batch)).double().numpy()
+
+    def predict(self, rgb: np.ndarray) -> Estimate:
+        """The pose of the robot that saw `rgb`, with the number of markers it shows."""
+        x, y, theta = self.predict_batch([rgb])[0]
+        markers = self.count_markers(np.asarray(rgb))
+        return Estimate(float(x), float(y), float(theta), markers, markers == 0)
+
+
+def time_inference(estimator: PoseEstimator, images: list[np.ndarray], repeats: int = 3) -> dict:
+    """Median milliseconds per image at batch 1: the network alone on a prepared tensor
+    (``network_ms``), with preparation and normalisation (``pose_ms``), and the marker count
+    (``markers_ms``). Run after a warm-up call."""
+    model = estimator.model
+    prepared = [torch.from_numpy(estimator.prepare(im))[None] for im in images]
+    with torch.inference_mode():
+        model(prepared[0])
+        inputs = [model.preprocess(p) for p in prepared]
+
+        def network(i: int) -> None:
+            model.heads(model.trunk(inputs[i]))
+
+        def pose(i: int) -> None:
+            estimator.predict_batch([images[i]])
+
+        def markers(i: int) -> None:
+            estimator.count_markers(images[i])
+
+        out = {}
+        for name, fn in (("network_ms", network), ("pose_ms", pose), ("markers_ms", markers)):
+            times = []
+            for _ in range(repeats):
+                for i in range(len(images)):
+                    t0 = time.perf_counter()
+                    fn(i)
+                    times.append((time.perf_counter() - t0) * 1000.0)
+            out[name] = float(np.median(times))
+    out["threads"] = torch.get_num_threads()
+    return out

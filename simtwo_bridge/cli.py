@@ -1,0 +1,64 @@
+"""The ``simtwo-bridge`` command line: a thin layer over the packages' functions."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+
+from bridge.cli import add_commands as add_serve_commands
+from estimator.cli import add_commands as add_estimator_commands
+from estimator.data.dataset import DatasetError
+from pascal.cli import add_commands as add_pascal_commands
+from scenes import SceneError
+from scenes.cli import add_commands as add_scene_commands
+from sim.cli import add_commands as add_sim_commands
+from sim.demo import add_commands as add_demo_commands
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="simtwo-bridge",
+        description="SimTwo scenes in headless PyBullet, and CNN pose estimation for "
+        "the RobotAtFactory 4.0 field.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    add_scene_commands(sub)
+    add_estimator_commands(sub)
+    add_serve_commands(sub)
+    add_sim_commands(sub)
+    add_demo_commands(sub)
+    add_pascal_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 2 bad input)."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("\nsimtwo-bridge: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("simtwo-bridge: error: out of memory; ask for less (a coarser grid, a shard)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    except BrokenPipeError:
+        # The reader (head, less) went away: not an error of ours.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except (SceneError, DatasetError, ValueError, RuntimeError, OSError) as e:
+        print(f"simtwo-bridge: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
