@@ -2,7 +2,7 @@
 
 from estimator.data.dataset import DEFAULT_SIZE, Dataset, DatasetError, Row, open_dataset
 from estimator.data.freespace import FREE_SPACE_RULE, FreeSpace, free_space
-from estimator.data.sampling import PRESETS, PoseJob, SamplingSpec, make_spec, poses
+from estimator.data.sampling import DATASET_PRESETS, PoseJob, SamplingSpec, make_spec, poses
 
 
 def __getattr__(name: str):
@@ -40,9 +40,9 @@ def __getattr__(name: str):
 
 
 __all__ = [
+    "DATASET_PRESETS",
     "DEFAULT_SIZE",
     "FREE_SPACE_RULE",
-    "PRESETS",
     "AmbiguityJudge",
     "Dataset",
     "DatasetError",

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from estimator import options
 from estimator.data.dataset import DEFAULT_SIZE
-from estimator.data.sampling import DEFAULT_ROTATIONS, PRESETS, make_spec
+from estimator.data.sampling import DATASET_PRESETS, DEFAULT_ROTATIONS, make_spec
 from scenes.loader import BUNDLED_SCENE
 
 if TYPE_CHECKING:
@@ -35,7 +35,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="scene folder or scene.xml (default: the bundled scene)")  # fmt: skip
     c.add_argument("--out", type=Path, required=True, help="dataset directory")
     what = c.add_mutually_exclusive_group()
-    what.add_argument("--preset", choices=sorted(PRESETS),
+    what.add_argument("--preset", choices=sorted(DATASET_PRESETS),
                       help="the paper's datasets: A (whole field, 10 mm grid), B1-B4 (100 mm "
                       "square at the centre, 10, 5, 2.5, 1 mm grids)")  # fmt: skip
     what.add_argument("--random", type=int, metavar="N",
@@ -90,7 +90,7 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument("dataset", type=Path, help="dataset directory")
     t.add_argument("--out", type=Path, required=True, help="model directory to write")
-    t.add_argument("--preset", choices=options.PRESETS,
+    t.add_argument("--preset", choices=options.TRAINING_PRESETS,
                    help="paper: VGG16 + the paper's head and protocol; default: "
                    "EfficientNet-Lite0, spatial head, θ on the circle (default)")  # fmt: skip
     t.add_argument("--init", type=Path, metavar="MODEL_DIR",
@@ -103,7 +103,7 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--weights", type=Path,
                    help="backbone weights (state_dict file); required for the paper preset: "
                    "VGG16 in torchvision's layout")  # fmt: skip
-    t.add_argument("--backbone", choices=options.BACKBONES,
+    t.add_argument("--backbone", choices=options.BACKBONE_NAMES,
                    help="default: the preset's (vgg16 for paper, with Keras' preprocessing; "
                    "vgg16_torchvision for torchvision's own VGG16 weights)")  # fmt: skip
     t.add_argument("--finetune", type=int, nargs="?", const=2, default=None, metavar="BLOCKS",

@@ -16,7 +16,7 @@ DEFAULT_ROTATIONS = 60  # "about 60 photos" per spot, paper §3.3
 MAX_POSES = 10_000_000
 B_SQUARE = (-0.05, -0.05, 0.05, 0.05)  # the 100 × 100 mm square at the field centre, m
 # Preset name: (region or None for the whole field, grid in m). Paper §3.3.
-PRESETS: dict[str, tuple[tuple[float, float, float, float] | None, float]] = {
+DATASET_PRESETS: dict[str, tuple[tuple[float, float, float, float] | None, float]] = {
     "A": (None, 0.010),
     "B1": (B_SQUARE, 0.010),
     "B2": (B_SQUARE, 0.005),
@@ -126,9 +126,9 @@ def make_spec(
     a region the whole field is used.
     """
     if preset is not None:
-        if preset not in PRESETS:
-            raise ValueError(f"unknown preset {preset!r}; choose from {sorted(PRESETS)}")
-        preset_region, preset_grid = PRESETS[preset]
+        if preset not in DATASET_PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; choose from {sorted(DATASET_PRESETS)}")
+        preset_region, preset_grid = DATASET_PRESETS[preset]
         region = region or preset_region
         grid = grid if grid is not None else preset_grid
     field = space.bounds
