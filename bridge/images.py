@@ -15,6 +15,7 @@ import numpy as np
 from PIL import Image
 
 from bridge.textproto import ProtocolError
+from estimator.estimate import as_rgb
 from scenes.camera import SIMTWO_HEIGHT, SIMTWO_WIDTH
 
 FORMATS = ("png", "jpeg", "rgb24", "simtwo-bgra")
@@ -37,7 +38,7 @@ def simtwo_frame_to_rgb(
 
 def rgb_to_simtwo_frame(rgb: np.ndarray) -> bytes:
     """The bytes SimTwo would send for this upright RGB image (alpha 255)."""
-    rgb = _checked(rgb)
+    rgb = as_rgb(rgb)
     bgra = np.empty((*rgb.shape[:2], 4), np.uint8)
     bgra[..., :3] = rgb[::-1, :, ::-1]
     bgra[..., 3] = 255
@@ -46,7 +47,7 @@ def rgb_to_simtwo_frame(rgb: np.ndarray) -> bytes:
 
 def encode_image(rgb: np.ndarray, fmt: str, quality: int = 90) -> bytes:
     """`rgb` in wire format `fmt` (one of FORMATS); `quality` is JPEG's, 1–100."""
-    rgb = _checked(rgb)
+    rgb = as_rgb(rgb)
     if fmt == "rgb24":
         return np.ascontiguousarray(rgb).tobytes()
     if fmt == "simtwo-bgra":
@@ -105,10 +106,3 @@ def _encoded_size(data: bytes, fmt: str) -> tuple[int, int]:
         raise ProtocolError(f"the {fmt} is more than {MAX_SIDE} pixels a side") from None
     except (OSError, ValueError, SyntaxError):
         raise ProtocolError(f"the image bytes are not a readable {fmt}") from None
-
-
-def _checked(rgb: np.ndarray) -> np.ndarray:
-    rgb = np.asarray(rgb)
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
-    return rgb

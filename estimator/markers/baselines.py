@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
-from estimator.estimate import Estimate
+from estimator.estimate import Estimate, Estimator, as_rgb
 from estimator.markers.forest import fit_forest, forest_poses, marker_features
 from estimator.markers.marker_map import learn_map
 from estimator.markers.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
@@ -31,7 +31,6 @@ from scenes.camera import check_supersample
 from scenes.markers import precise_aruco_detector
 
 if TYPE_CHECKING:
-    from estimator.model.inference import PoseEstimator
     from scenes import Scene
 
 BASELINE = "baseline.json"
@@ -47,8 +46,9 @@ class BaselineError(ValueError):
 
 
 class MarkerBaseline:
-    """A marker-based pose estimator; images are RGB uint8 (H, W, 3) of any size with the
-    camera's field of view (the camera matrix follows the size)."""
+    """A marker-based pose estimator (an `estimator.estimate.Estimator`); images are RGB
+    uint8 (H, W, 3) of any size with the camera's field of view (the camera matrix follows
+    the size)."""
 
     def __init__(
         self,
@@ -95,10 +95,7 @@ class MarkerBaseline:
 
     def sightings(self, rgb: np.ndarray) -> list[Sighting]:
         """The markers decoded in the image."""
-        rgb = np.asarray(rgb)
-        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
-        return detect(rgb, self._detector)
+        return detect(as_rgb(rgb), self._detector)
 
     def locate(self, sightings: list[Sighting], size: tuple[int, int]) -> np.ndarray:
         """(x m, y m, θ rad) from the markers seen in an image of `size` (w, h); NaN when
@@ -132,13 +129,17 @@ class MarkerBaseline:
             out[idx] = self.locate_all([self.sightings(images[i]) for i in idx], size)
         return out
 
+    def marker_pose(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
+        """(x m, y m, θ rad) from the markers of one image (NaN where they give none), and
+        how many distinct markers it shows."""
+        rgb = as_rgb(rgb)
+        seen = self.sightings(rgb)
+        return self.locate(seen, (rgb.shape[1], rgb.shape[0])), len({s.id for s in seen})
+
     def predict(self, rgb: np.ndarray) -> Estimate:
         """The pose of the robot that saw `rgb`. Where the markers give none, the estimate is
         flagged ambiguous and its pose (0, 0, 0) means nothing."""
-        rgb = np.asarray(rgb)
-        seen = self.sightings(rgb)
-        pose = self.locate(seen, (rgb.shape[1], rgb.shape[0]))
-        markers = len({s.id for s in seen})
+        pose, markers = self.marker_pose(rgb)
         if not np.isfinite(pose).all():
             return Estimate(0.0, 0.0, 0.0, markers, True)
         return Estimate(float(pose[0]), float(pose[1]), float(pose[2]), markers, False)
@@ -295,7 +296,7 @@ def is_baseline(spec: str | Path) -> bool:
 
 def load_estimator(
     spec: str | Path, scene: Scene | None = None, runtime: str = "torch", threads: int | None = None
-) -> MarkerBaseline | PoseEstimator:
+) -> Estimator:
     """Any pose estimator by name: ``analytic`` (the scene's, default the bundled one), a
     baseline directory, or a CNN model directory (`PoseEstimator.load`, warning when it was
     trained on another scene than `scene`)."""

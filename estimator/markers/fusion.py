@@ -14,11 +14,12 @@ more precise, the markers weigh less and still gain.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from estimator.estimate import Estimate
+from estimator.estimate import Estimate, Estimator
 from estimator.markers.baselines import MarkerBaseline, analytic
 from estimator.model.inference import PoseEstimator
 from scenes import Scene
@@ -86,9 +87,9 @@ class FusedEstimator:
     """A `PoseEstimator` whose poses the analytic marker method refines (`fuse_poses`, with
     the CNN's `fusion_weights`).
 
-    It answers like the CNN's estimator (`predict`, `predict_batch`, and its `info`,
-    `input_size`, `attitude` and `supersample`), so the bridge and the sim take it in its
-    place. The markers are decoded in the image as given, at its own size.
+    An `estimator.estimate.Estimator` with the CNN's `info`, `input_size`, `attitude` and
+    `supersample`, so the bridge and the sim take it in the CNN's place. The markers are
+    decoded in the image as given, at its own size.
     """
 
     def __init__(
@@ -109,18 +110,12 @@ class FusedEstimator:
         self.attitude = cnn.attitude
         self.supersample = cnn.supersample
 
-    def _marker_pose(self, rgb: np.ndarray) -> tuple[np.ndarray, int]:
-        """The markers' pose of the image (NaN where none) and how many markers it shows."""
-        rgb = np.asarray(rgb)
-        seen = self.markers.sightings(rgb)
-        return self.markers.locate(seen, (rgb.shape[1], rgb.shape[0])), len({s.id for s in seen})
-
     def _fuse(self, cnn: np.ndarray, markers: np.ndarray) -> np.ndarray:
         return fuse_poses(cnn, markers, self.weights, self.gate_m, self.gate_deg)[0]
 
-    def predict_batch(self, images: list[np.ndarray] | np.ndarray) -> np.ndarray:
+    def predict_batch(self, images: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
         """Poses (N, 3) of (x m, y m, θ rad) for N RGB images."""
-        seen = np.array([self._marker_pose(im)[0] for im in images]).reshape(-1, 3)
+        seen = np.array([self.markers.marker_pose(im)[0] for im in images]).reshape(-1, 3)
         return self._fuse(self.cnn.predict_batch(images), seen)
 
     def predict(self, rgb: np.ndarray) -> Estimate:
@@ -128,12 +123,12 @@ class FusedEstimator:
         agree. The markers are decoded once, for the pose and for the count; sub-pixel corner
         refinement does not change which decode, so the count and the ambiguity flag are the
         CNN estimator's."""
-        pose, markers = self._marker_pose(rgb)
+        pose, markers = self.markers.marker_pose(rgb)
         x, y, theta = self._fuse(self.cnn.predict_batch([rgb]), pose[None])[0]
         return Estimate(float(x), float(y), float(theta), markers, markers == 0)
 
 
-def with_markers(estimator: Any, scene: Scene) -> FusedEstimator:
+def with_markers(estimator: Estimator, scene: Scene) -> FusedEstimator:
     """`estimator` (a CNN's, `PoseEstimator`) fused with `scene`'s analytic marker method,
     its camera standing as the model's training renders show it; ValueError for an
     estimator that is not a CNN's (a marker baseline has no CNN pose to refine) or a model

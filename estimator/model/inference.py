@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
 
-from estimator.estimate import Estimate
+from estimator.estimate import Estimate, as_rgb
 from estimator.model.modeldir import LoadedModel, load_model
 from estimator.options import RUNTIMES
 from scenes.loader import BUNDLED_SCENE
@@ -22,7 +23,7 @@ BUNDLED_MODEL = BUNDLED_SCENE / "model"
 
 
 class PoseEstimator:
-    """A loaded pose model: `predict(rgb)` → Estimate.
+    """A loaded pose model: `predict(rgb)` → Estimate (an `estimator.estimate.Estimator`).
 
     Images are RGB uint8 (H, W, 3), row 0 at the top. Any size with the camera's 4:3 field of
     view is accepted (SimTwo's 640×480 frames included): it is shrunk to the model's input size
@@ -75,9 +76,7 @@ class PoseEstimator:
 
     def prepare(self, rgb: np.ndarray) -> np.ndarray:
         """`rgb` at the model's input size (float32 H×W×3, values 0–255)."""
-        rgb = np.asarray(rgb)
-        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise ValueError(f"expected an RGB uint8 image (H, W, 3), got {rgb.dtype} {rgb.shape}")
+        rgb = as_rgb(rgb)
         if (rgb.shape[1], rgb.shape[0]) != self.input_size:
             (w, h), (mw, mh) = (rgb.shape[1], rgb.shape[0]), self.input_size
             if abs(w * mh - h * mw) > 0.01 * h * mw:  # resizing would distort the view
@@ -93,7 +92,7 @@ class PoseEstimator:
         return len(decoded_ids(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), self._detector))
 
     @torch.inference_mode()
-    def predict_batch(self, images: list[np.ndarray] | np.ndarray) -> np.ndarray:
+    def predict_batch(self, images: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
         """Poses (N, 3) of (x m, y m, theta rad) for N RGB images; no marker count."""
         batch = np.stack([self.prepare(im) for im in images])
         if self._session is not None:
