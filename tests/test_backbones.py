@@ -10,10 +10,11 @@ import torch
 import torch.nn.functional as F
 
 from estimator.model.backbones import (
-    BACKBONES,
     BackboneError,
     EfficientNetLite0,
     VGG16Features,
+    backbone_names,
+    backbone_spec,
     build_backbone,
     feature_shape,
     load_efficientnet_lite0,
@@ -23,6 +24,7 @@ from estimator.model.backbones import (
     preprocess_lite0,
     preprocess_vgg16,
 )
+from estimator.options import BACKBONE_NAMES
 
 VGG16_CONVS = (0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28)
 
@@ -314,7 +316,7 @@ def test_pose_model_normalises_as_preprocess_does() -> None:
     from estimator.model.network import PoseHeads, PoseModel, Tail, Trunk
 
     rgb = np.random.default_rng(0).integers(0, 256, (2, 4, 5, 3), dtype=np.uint8)
-    for name in BACKBONES:
+    for name in backbone_names():
         heads = PoseHeads(Tail(None, 0), HeadSpec(), TargetCoding(), ("position",), (3, 1, 1), True)
         model = PoseModel(name, Trunk(torch.nn.Identity(), 0), heads)
         graph = model.preprocess(torch.from_numpy(rgb).float())
@@ -336,11 +338,12 @@ def test_preprocess_lite0_and_batches() -> None:
 
 
 def test_registry(vgg16_file: Path) -> None:
-    assert set(BACKBONES) == {"efficientnet_lite0", "vgg16", "vgg16_torchvision"}
-    assert BACKBONES["efficientnet_lite0"].channels == 1280
-    assert BACKBONES["vgg16"].channels == 512
-    assert BACKBONES["vgg16"].preprocessing == "keras-vgg16-caffe"
-    assert BACKBONES["efficientnet_lite0"].preprocessing == "lite0-mean127-std128"
+    assert set(backbone_names()) == {"efficientnet_lite0", "vgg16", "vgg16_torchvision"}
+    assert backbone_names() == BACKBONE_NAMES  # the command line's choices
+    assert backbone_spec("efficientnet_lite0").channels == 1280
+    assert backbone_spec("vgg16").channels == 512
+    assert backbone_spec("vgg16").preprocessing == "keras-vgg16-caffe"
+    assert backbone_spec("efficientnet_lite0").preprocessing == "lite0-mean127-std128"
     image = _rgb(8, 8)
     assert torch.equal(preprocess("vgg16", image), preprocess_vgg16(image))
     assert torch.equal(preprocess("efficientnet_lite0", image), preprocess_lite0(image))

@@ -26,7 +26,7 @@ import scenes
 from estimator.data.dataset import open_dataset
 from estimator.evaluation.evaluate import evaluate, trunk_key
 from estimator.evaluation.results import _dataset_info, save_training
-from estimator.model.backbones import BACKBONES, VGG16Features, load_efficientnet_lite0
+from estimator.model.backbones import _REGISTRY, VGG16Features, backbone_spec, load_efficientnet_lite0
 from estimator.model.features import TrunkKey, file_sha256, load_image, trunk_features
 from estimator.model.heads import (
     HeadSpec,
@@ -248,8 +248,8 @@ def test_feature_cache_is_reused_and_keyed(tiny: Path, monkeypatch) -> None:
     again = np.array(trunk_features(ds, files, Trunk(), key, progress=False))
     assert calls == [] and np.array_equal(first, again)
     # Changing the preprocessing changes what the features are: the cache is not used.
-    spec = BACKBONES["efficientnet_lite0"]
-    monkeypatch.setitem(BACKBONES, "efficientnet_lite0", replace(spec, preprocessing="other"))
+    spec = backbone_spec("efficientnet_lite0")
+    monkeypatch.setitem(_REGISTRY, "efficientnet_lite0", replace(spec, preprocessing="other"))
     trunk_features(ds, files, Trunk(), key, progress=False)
     assert sum(calls) == 21
     monkeypatch.undo()

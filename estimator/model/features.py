@@ -24,7 +24,7 @@ import torch
 from tqdm import tqdm
 
 from estimator.data.dataset import MANIFEST, Dataset, DatasetError
-from estimator.model.backbones import BACKBONES, preprocess
+from estimator.model.backbones import backbone_spec, preprocess
 
 CACHE_DIR = "features"
 CACHE_FORMAT = 1
@@ -36,7 +36,7 @@ BATCH = 8  # fastest per image for EfficientNet-Lite0 on 2 cores (field-notes.md
 class TrunkKey:
     """What a trunk's features depend on, besides the images.
 
-    backbone: a name of `backbones.BACKBONES`; weights_sha256: the weights file's content hash;
+    backbone: one of `backbones.backbone_names()`; weights_sha256: the weights file's content hash;
     input_size: (width, height) px the network takes (images of another size are resized);
     tail_blocks: backbone blocks left out of the trunk (trained by fine-tuning).
     """
@@ -50,7 +50,7 @@ class TrunkKey:
     def to_dict(self) -> dict:
         d = {
             "backbone": self.backbone,
-            "preprocessing": BACKBONES[self.backbone].preprocessing,
+            "preprocessing": backbone_spec(self.backbone).preprocessing,
             "weights_sha256": self.weights_sha256,
             "input_size": list(self.input_size),
             "tail_blocks": self.tail_blocks,

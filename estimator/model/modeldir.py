@@ -1,4 +1,4 @@
-"""The model directory (docs/estimator.md): ``weights.pt`` and ``model.json``.
+"""The model directory (docs/estimator.md): ``weights.pt``, ``model.json`` and ``split.json``.
 
 ``weights.pt`` is a plain state_dict of the pose model (backbone, tail, heads), read with
 ``torch.load(..., weights_only=True)``: nothing but tensors is ever unpickled. For
@@ -21,20 +21,17 @@ from typing import Any
 
 import torch
 
-from estimator.model.backbones import (
-    BACKBONES,
-    VGG16_NAMES,
-    EfficientNetLite0,
-    VGG16Features,
-    load_efficientnet_lite0,
-    packaged_lite0_path,
-)
+from estimator.model.backbones import VGG16_NAMES, backbone_names, backbone_spec
 from estimator.model.heads import HeadSpec, TargetCoding, head_spec_from_dict
+from estimator.model.lite0 import EfficientNetLite0, load_efficientnet_lite0, packaged_lite0_path
 from estimator.model.network import PoseHeads, PoseModel, Tail, Trunk, frozen
+from estimator.model.state_dict import read_state_dict
+from estimator.model.vgg16 import VGG16Features
 from scenes.camera import check_supersample
 
 WEIGHTS = "weights.pt"
 INFO = "model.json"
+SPLIT = "split.json"  # the saved model's test and validation images, by file name
 KIND = "simtwo-bridge pose model"
 FORMAT_VERSION = 1
 
@@ -83,7 +80,7 @@ def network_info(
     """
     net = {
         "backbone": backbone,
-        "preprocessing": BACKBONES[backbone].preprocessing,
+        "preprocessing": backbone_spec(backbone).preprocessing,
         "input_size": list(input_size),
         "tail_blocks": tail_blocks,
         "head": asdict(head),
@@ -100,7 +97,7 @@ def network_info(
 def build_model(net: dict[str, Any]) -> PoseModel:
     """An untrained PoseModel of the architecture `net` (model.json's ``network``)."""
     name = net["backbone"]
-    if name not in BACKBONES:
+    if name not in backbone_names():
         raise ValueError(f"unknown backbone {name!r}")
     backbone = VGG16Features() if name in VGG16_NAMES else EfficientNetLite0()
     tail_blocks = int(net["tail_blocks"])
@@ -222,13 +219,7 @@ def load_model(folder: str | Path) -> LoadedModel:
     path = folder / WEIGHTS
     if not path.is_file():
         raise ModelError(f"{path}: missing")
-    try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
-    except Exception as e:
-        # Corrupt archives and refused pickles surface as many exception types.
-        raise ModelError(f"{path}: not a readable state_dict ({type(e).__name__}: {e})") from e
-    if not isinstance(state, dict):
-        raise ModelError(f"{path}: holds a {type(state).__name__}, not a state_dict")
+    state = read_state_dict(path, error=ModelError)
     base = info.get("weights", {}).get("base")
     if base is not None:
         reference = _base_state(info["network"])

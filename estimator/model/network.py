@@ -13,8 +13,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from estimator.model.backbones import BACKBONES, EfficientNetLite0
+from estimator.model.backbones import backbone_spec
 from estimator.model.heads import HeadSpec, TargetCoding, build_head, widened_head, with_skip
+from estimator.model.lite0 import EfficientNetLite0
 
 # EfficientNet-Lite0's last 5 blocks follow its stride-16 map (the 112-channel stage's
 # output): a head with skip needs a trunk that ends there, so the tail holds those blocks,
@@ -179,7 +180,8 @@ class PoseModel(nn.Module):
 
     def __init__(self, backbone_name: str, trunk: Trunk, heads: PoseHeads) -> None:
         super().__init__()
-        spec = BACKBONES[backbone_name]  # the normalisation of backbones.preprocess, as graph ops
+        # the normalisation of backbones.preprocess, as graph ops
+        spec = backbone_spec(backbone_name)
         self.register_buffer("order", torch.tensor(spec.order), persistent=False)
         self.register_buffer("mean", torch.tensor(spec.mean).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(spec.std).view(1, 3, 1, 1), persistent=False)
