@@ -83,7 +83,7 @@ def shape(r: Reader, el: etree._Element, kind: str, *, shell: bool) -> Shape:
 def checked(r: Reader, el: etree._Element, shape: Shape) -> Shape:
     """The shape, with a warning when it has no volume (it is then neither drawn nor
     colliding in the PyBullet world; ODE would make a degenerate geom)."""
-    if min(shape.size) <= 0:
+    if not shape.has_volume:
         r.warn(el, "ignored", f"<{el.tag}> has size {shape.size}: not drawn, not colliding")
     return shape
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -14,6 +15,9 @@ SIMTWO_WIDTH = 640
 SIMTWO_HEIGHT = 480
 SIMTWO_FRAME = (SIMTWO_WIDTH, SIMTWO_HEIGHT)  # width, height: every SimTwo camera frame
 PX_PER_FOCAL_UNIT = 2 * 96 / 25.4  # GLScene at 96 DPI: pixel focal length per focal-length unit
+# PyBullet's renderer of a world's images: TinyRenderer (CPU) or the EGL plugin (OpenGL).
+Renderer = Literal["tiny", "egl"]
+RENDERERS: tuple[Renderer, ...] = get_args(Renderer)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

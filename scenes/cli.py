@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from scenes.camera import CameraModel
+from scenes.camera import RENDERERS, SIMTWO_HEIGHT, SIMTWO_WIDTH, CameraModel
 from scenes.errors import SceneError
 from scenes.loader import BUNDLED_SCENE, load
 from scenes.model import Pose2D, Pose3D, Scene
-from scenes.placement import camera_start_pose, start_pose
+from scenes.placement import ATTITUDES, camera_start_pose, start_pose
 from scenes.transforms import rotation
 
 
@@ -36,13 +36,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     render.add_argument("--y", type=float, help="main body y, m (default: the start pose)")
     render.add_argument("--theta-deg", type=float, help="heading, degrees CCW (default: start)")
     render.add_argument("--out", type=Path, required=True, help="output image (PNG)")
-    render.add_argument("--width", type=int, default=640, help="image width, px (default 640)")
-    render.add_argument("--height", type=int, default=480, help="image height, px (default 480)")
-    render.add_argument(
-        "--renderer", choices=("tiny", "egl"), default="tiny", help="PyBullet renderer"
-    )
+    render.add_argument("--width", type=int, default=SIMTWO_WIDTH,
+                        help=f"image width, px (default {SIMTWO_WIDTH})")  # fmt: skip
+    render.add_argument("--height", type=int, default=SIMTWO_HEIGHT,
+                        help=f"image height, px (default {SIMTWO_HEIGHT})")  # fmt: skip
+    render.add_argument("--renderer", choices=RENDERERS, default="tiny", help="PyBullet renderer")
     render.add_argument("--shadows", action="store_true", help="TinyRenderer shadows (slower)")
-    render.add_argument("--attitude", choices=("rest", "placed"), default="rest",
+    render.add_argument("--attitude", choices=ATTITUDES, default="rest",
                         help="the robot as it rests on the floor, as SimTwo's running physics "
                         "holds it (default), or as its scene file places it")  # fmt: skip
     render.add_argument(

@@ -18,6 +18,8 @@ Quat = tuple[float, float, float, float]
 RGBA = tuple[float, float, float, float]
 ShapeKind = Literal["cuboid", "cylinder", "sphere"]
 GREY: RGBA = (128 / 255, 128 / 255, 128 / 255, 1.0)  # SimTwo's default colour_rgb
+FOCAL_LENGTH = 50.0  # SimTwo's default camera focal length, GLScene units
+DECIMATION = 4  # SimTwo's default: one camera frame captured per 4 renders
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +103,12 @@ class Shape:
         """Radius (m) of a cylinder or sphere; half the x extent of a cuboid."""
         return self.size[0] / 2
 
+    @property
+    def has_volume(self) -> bool:
+        """Whether every extent is positive: a shape without volume is neither drawn nor
+        colliding in the PyBullet world (PyBullet refuses zero radii and extents)."""
+        return min(self.size) > 0
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Canvas:
@@ -181,8 +189,8 @@ class CameraMount:
     body: str
     name: str
     pose: Pose3D
-    focal_length: float = 50.0
-    decimation: int = 4
+    focal_length: float = FOCAL_LENGTH
+    decimation: int = DECIMATION
     source: Source | None = None
 
 

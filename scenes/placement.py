@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
-import math
+from typing import Literal, get_args
 
 import numpy as np
 
-from scenes.model import Pose2D, Pose3D, Robot, Scene
-from scenes.transforms import compose, heading, pose_from, rot_z, rotation, wrap_angle
+from scenes.model import CameraMount, Pose2D, Pose3D, Robot, Scene
+from scenes.transforms import compose, heading, pose_from, rot_z, rotation, wrap_angle, yaw
+
+# How a world holds a robot: as its scene file places it, or as it rests on the floor.
+Attitude = Literal["placed", "rest"]
+ATTITUDES: tuple[Attitude, ...] = get_args(Attitude)
 
 
 def start_pose(robot: Robot) -> Pose2D:
@@ -43,8 +47,7 @@ def poses_at(robot: Robot, pose: Pose2D) -> list[Pose3D]:
     This is SetRobotPos with the offset P0 taken out, so labels and renders agree.
     """
     frames = _file_frame(robot)
-    main_x_axis = frames[0][0][:, 0]
-    theta = pose.theta - math.atan2(main_x_axis[1], main_x_axis[0])
+    theta = pose.theta - yaw(frames[0][0])  # frames[0]: the main body
     p0 = robot.origin
     t = np.array([pose.x - p0[0], pose.y - p0[1], robot.placement[2]])
     return _place(robot, frames, t, theta)
@@ -55,12 +58,24 @@ def _place(
 ) -> list[Pose3D]:
     p0 = np.asarray(robot.origin)
     rz = rot_z(theta)
-    return [pose_from(rz @ r, rz @ (p - p0) + p0 + t) for r, p in frames]
+    return [pose_from(rz @ r, placed(p, p0, rz, t)) for r, p in frames]
+
+
+def placed(point: np.ndarray, origin: np.ndarray, turn: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Where SimTwo's placement takes a point (spec §1.3): turned by rotation `turn` about
+    the main body's zero position `origin`, then moved by `t` (m, world frame)."""
+    return turn @ (point - origin) + origin + t
+
+
+def camera_mount(scene: Scene) -> CameraMount:
+    """The scene's robot camera; ValueError when the scene has none."""
+    if scene.camera is None:
+        raise ValueError(f"scene {scene.folder} has no <camera> shell")
+    return scene.camera
 
 
 def camera_start_pose(scene: Scene) -> Pose3D:
     """World pose of the robot camera at the scene's start (local +z forward, +y up)."""
-    if scene.camera is None:
-        raise ValueError(f"scene {scene.folder} has no <camera> shell")
-    body = scene.robots[scene.camera.robot].solid(scene.camera.body)
-    return compose(body.pose, scene.camera.pose)
+    mount = camera_mount(scene)
+    body = scene.robots[mount.robot].solid(mount.body)
+    return compose(body.pose, mount.pose)

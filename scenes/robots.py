@@ -13,6 +13,8 @@ from scenes import bodies
 from scenes.errors import SceneWarning
 from scenes.expressions import Defines
 from scenes.model import (
+    DECIMATION,
+    FOCAL_LENGTH,
     GREY,
     CameraMount,
     Controller,
@@ -29,6 +31,7 @@ from scenes.model import (
     Surface,
     Wheel,
 )
+from scenes.placement import placed
 from scenes.transforms import pose_from, rot_ray, rot_xyz, rot_y, rot_z
 from scenes.xmlfiles import SceneFiles
 from scenes.xmlvalues import Reader, run_defines
@@ -238,15 +241,11 @@ def _wheels(b: _RobotBuild, el: etree._Element) -> None:
         center = np.array([d * math.cos(a), d * math.sin(a), radius]) + np.asarray(cur.offset)
         name = f"{cur.ident}{n}"
         source = Source(r.file, child.sourceline)
+        # A tyre takes `Solid`'s defaults for what a wheel element cannot set.
         props = {
             "mass": cur.tyre["mass"],
-            "inertia": None,
-            "look": Look(),
             "surface": Surface(**cur.surface),
             "flags": frozenset({"omni"}) if cur.omni else frozenset(),
-            "canvas": None,
-            "mesh": None,
-            "drag": (0.0, 1e-5, 1e-3),
             "source": source,
         }
         tyre = Shape(kind="cylinder", size=(2 * radius, 2 * radius, cur.tyre["width"]))
@@ -305,8 +304,8 @@ def _shells(b: _RobotBuild, el: etree._Element) -> None:
             "source": Source(r.file, child.sourceline),
         }
         if child.tag == "camera":
-            props["focal_length"] = r.reals(child, "focal", {"length": 50.0})["length"]
-            props["decimation"] = r.integer(child, "frame", "decimation", 4)
+            props["focal_length"] = r.reals(child, "focal", {"length": FOCAL_LENGTH})["length"]
+            props["decimation"] = r.integer(child, "frame", "decimation", DECIMATION)
         b.attached.append(_Attached("shell", body.name, position, rot_xyz(*r.rot(child)), props))
         if mass > 0 and body.total_mass + mass <= 0:
             r.warn(child, "ignored", f"shell mass {mass} on a body of mass {body.total_mass}")
@@ -443,16 +442,12 @@ def _place(
     body, whose origin P0 ends at P0 + t."""
     p0 = b.bodies[0].origin()
     rz = rot_z(yaw)
-
-    def place(p: np.ndarray) -> np.ndarray:
-        return rz @ (p - p0) + p0 + t
-
     solids = tuple(
         Solid(
             name=body.name,
             kind=body.kind,
             shape=body.shape,
-            pose=pose_from(rz @ body.rotation, place(body.origin())),
+            pose=pose_from(rz @ body.rotation, placed(body.origin(), p0, rz, t)),
             shape_offset=_vec3(-body.offset),
             **body.props,
         )
@@ -483,7 +478,7 @@ def _place(
     joints = tuple(
         replace(
             j,
-            anchor=_vec3(place(np.asarray(j.anchor))),
+            anchor=_vec3(placed(np.asarray(j.anchor), p0, rz, t)),
             axis=_vec3(rz @ np.asarray(j.axis)),
             axis2=_vec3(rz @ np.asarray(j.axis2)),
         )

@@ -118,15 +118,34 @@ def compose(parent: Pose3D, child: Pose3D) -> Pose3D:
     return pose_from(r @ rotation(child), r @ np.asarray(child.position) + parent.position)
 
 
+def inverse(pose: Pose3D) -> Pose3D:
+    """The frame `pose` is given in, expressed in `pose`'s frame: compose(pose, inverse(pose))
+    is the identity."""
+    r = rotation(pose).T
+    return pose_from(r, -r @ np.asarray(pose.position))
+
+
+def frame_along(axis: np.ndarray) -> np.ndarray:
+    """A rotation whose local z axis is `axis` (a unit vector); its x and y are arbitrary."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, axis)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(axis, x), axis])
+
+
 def transform_point(pose: Pose3D, point: Vec3 | np.ndarray) -> np.ndarray:
     """A point given in `pose`'s frame, expressed in the frame `pose` is given in."""
     return rotation(pose) @ np.asarray(point, dtype=float) + np.asarray(pose.position)
 
 
+def yaw(r: np.ndarray) -> float:
+    """Heading (rad, CCW from the parent's +x) of a rotation's local +x axis."""
+    return math.atan2(r[1, 0], r[0, 0])
+
+
 def heading(pose: Pose3D) -> float:
     """Heading (rad, CCW from world +x) of the local +x axis, as SimTwo's GetRobotTheta."""
-    x_axis = rotation(pose)[:, 0]
-    return math.atan2(x_axis[1], x_axis[0])
+    return yaw(rotation(pose))
 
 
 def wrap_angle(a: float) -> float:
