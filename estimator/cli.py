@@ -19,11 +19,15 @@ from estimator.data.sampling import DATASET_PRESETS, DEFAULT_ROTATIONS, make_spe
 from scenes.loader import BUNDLED_SCENE
 
 if TYPE_CHECKING:
+    from estimator.evaluation.compare import RouteDriver
     from estimator.model.heads import HeadSpec
 
 
-def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Register ``collect`` and ``dataset show`` on the main parser's subcommands."""
+def add_commands(
+    sub: argparse._SubParsersAction, *, drive_route: RouteDriver | None = None
+) -> None:
+    """Register the estimator's commands on the main parser's subcommands. `drive_route`
+    drives ``compare --route`` in a sim (the estimator has none of its own)."""
     c = sub.add_parser(
         "collect",
         help="render a training dataset the paper's way (grid × headings), resumably",
@@ -75,10 +79,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--samples", type=int, default=24, help="images on the sheet (default 24)")
     show.add_argument("--seed", type=int, default=0, help="which images (default 0)")
     show.set_defaults(func=_show)
-    _add_model_commands(sub)
+    _add_model_commands(sub, drive_route)
 
 
-def _add_model_commands(sub: argparse._SubParsersAction) -> None:
+def _add_model_commands(sub: argparse._SubParsersAction, drive_route: RouteDriver | None) -> None:
     t = sub.add_parser(
         "train",
         help="train the pose CNN on a dataset with the paper's protocol",
@@ -203,7 +207,7 @@ def _add_model_commands(sub: argparse._SubParsersAction) -> None:
                    help="also score each --model fused with the analytic marker method, as "
                    "serve --fuse-markers answers")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bars")
-    c.set_defaults(func=_compare)
+    c.set_defaults(func=_compare, drive_route=drive_route)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -357,7 +361,7 @@ def _compare(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
     compare(args.dataset, args.heldout, args.model, args.out, repeats=args.repeats,
-            seed=args.seed, trees=args.trees, route=args.route,
+            seed=args.seed, trees=args.trees, route=args.route, drive_route=args.drive_route,
             robust_images=args.robust_images, fuse_markers=args.fuse_markers,
             progress=not args.quiet)  # fmt: skip
     text = (args.out / "comparison.md").read_text()

@@ -27,12 +27,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_scene_commands(sub)
-    add_estimator_commands(sub)
+    add_estimator_commands(sub, drive_route=_drive_route)
     add_serve_commands(sub)
     add_sim_commands(sub)
     add_demo_commands(sub)
     add_pascal_commands(sub)
     return parser
+
+
+def _drive_route(*args):
+    # `compare --route` drives in the sim; imported only then (it starts PyBullet).
+    from sim.route_runs import drive_for_errors
+
+    return drive_for_errors(*args)
 
 
 def main(argv: list[str] | None = None) -> int:
