@@ -10,20 +10,20 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Hashable
 from dataclasses import dataclass, field
 
+from bridge.origin import Origin
 from bridge.protocol import Request
 
 
 @dataclass(frozen=True)
 class Job:
-    """A request waiting for an answer: when it arrived (time.monotonic() seconds) and where
-    the reply goes (a UDP address, or a ZeroMQ envelope)."""
+    """A request waiting for an answer: when it arrived (time.monotonic() seconds) and the
+    client it came from, where the reply goes."""
 
     request: Request
     received: float
-    origin: Hashable = field(compare=False)
+    origin: Origin = field(compare=False)
 
 
 class Backlog:

@@ -2,17 +2,16 @@
 
 The image comes from one of three places: rendered in the server's PyBullet mirror of the
 scene at the pose the request gives (co-simulation: SimTwo's physics, this camera); sent with
-the request; or the newest frame of SimTwo's camera stream. Not thread-safe: the server calls
-it from one worker thread.
+the request; or the newest frame of SimTwo's camera stream. `PoseService.answer` runs in the
+server's worker thread alone (it renders, and PyBullet is not thread-safe);
+`PoseService.advance`, from either thread, touches only the clients' pose filters, which
+lock (`bridge.pose_filters`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import threading
 import time
-from collections import OrderedDict
-from collections.abc import Hashable
 from pathlib import Path
 
 import numpy as np
@@ -20,13 +19,12 @@ import numpy as np
 import scenes
 from bridge.camera_stream import CameraStream
 from bridge.images import decode_image
+from bridge.origin import Origin
+from bridge.pose_filters import PoseFilters
 from bridge.protocol import Reply, Request, error_reply
 from bridge.textproto import ProtocolError
-from estimator.model.inference import PoseEstimator
-from estimator.tracking.ekf import PoseFilter, noise_for_model, odometry_of
-from scenes import Pose2D
-
-MAX_FILTERS = 64  # clients with a pose filter at once
+from estimator.estimate import Estimator
+from estimator.tracking.ekf import noise_for_model, odometry_of
 
 
 class PoseService:
@@ -37,7 +35,7 @@ class PoseService:
 
     def __init__(
         self,
-        estimator: PoseEstimator,
+        estimator: Estimator,
         scene: scenes.Scene,
         camera: CameraStream | None = None,
         renderer: str = "tiny",
@@ -54,15 +52,13 @@ class PoseService:
             attitude=estimator.attitude,
             supersample=estimator.supersample,
         )  # as in the training renders
-        # One pose filter per client that sends odometry; the oldest is dropped past the cap.
-        self._filters: OrderedDict[Hashable, PoseFilter] = OrderedDict()
-        self._filters_lock = threading.Lock()
-        self._noise = noise_for_model(estimator.info.get("metrics", {}))
-        self._odometry = None
+        noise = noise_for_model(estimator.info.get("metrics", {}))
+        # None where the camera robot is no differential drive: requests with odometry then
+        # get an error reply
+        self.filters: PoseFilters | None = None
         if scene.camera is not None:
-            # not a differential drive: requests with odometry get an error reply
             with contextlib.suppress(ValueError, KeyError):
-                self._odometry = odometry_of(scene.robots[scene.camera.robot])
+                self.filters = PoseFilters(odometry_of(scene.robots[scene.camera.robot]), noise)
 
     @classmethod
     def open(
@@ -94,7 +90,7 @@ class PoseService:
         """Disconnect the mirror world."""
         self.world.close()
 
-    def answer(self, request: Request, received: float, client: Hashable = None) -> Reply:
+    def answer(self, request: Request, received: float, client: Origin | None = None) -> Reply:
         """The reply to `request` from `client`, which arrived at `received`
         (time.monotonic() seconds). With odometry, the client's pose filter moves by it and
         takes the estimate; the reply carries the filtered pose.
@@ -102,7 +98,7 @@ class PoseService:
         Bad images and missing camera frames give error replies; other errors propagate.
         """
         try:
-            if request.odometry is not None and self._odometry is None:
+            if request.odometry is not None and self.filters is None:
                 raise ProtocolError("odometry given, but the scene's camera robot has no two "
                                     "driven wheels to apply it to")  # fmt: skip
             rgb, captured = self._image(request, received)
@@ -112,7 +108,8 @@ class PoseService:
             return error_reply(request.seq, str(e))
         filtered = None
         if request.odometry is not None:
-            filtered = self._filter(request, client, estimate.pose, not estimate.ambiguous)
+            filtered = self.filters.step(client, request.odometry, estimate.pose,
+                                         not estimate.ambiguous)  # fmt: skip
         now = time.monotonic()
         return Reply(
             filtered=filtered,
@@ -126,35 +123,11 @@ class PoseService:
             age_ms=(now - captured) * 1000.0,
         )
 
-    def advance(self, request: Request, client: Hashable) -> None:
+    def advance(self, request: Request, client: Origin | None) -> None:
         """Move `client`'s filter by the odometry of a request that gets no estimate (rejected
         as busy or stale, or failed), so that no wheel motion is lost. Thread-safe."""
-        if request.odometry is None or self._odometry is None:
-            return
-        with self._filters_lock:
-            filt = self._filters.get(client)
-            if filt is not None:
-                filt.predict(*request.odometry)
-
-    def _filter(self, request: Request, client: Hashable, pose: Pose2D, valid: bool):
-        """The client's filtered pose after this request's odometry and estimate; a new
-        filter starts at the first valid estimate (None until then)."""
-        with self._filters_lock:
-            filt = self._filters.get(client)
-            if filt is None:
-                if not valid:
-                    return None
-                filt = PoseFilter(pose, self._odometry, self._noise,
-                                  start_sigma=(self._noise.estimate_xy,
-                                               self._noise.estimate_theta))  # fmt: skip
-                self._filters[client] = filt
-                while len(self._filters) > MAX_FILTERS:
-                    self._filters.popitem(last=False)
-            else:
-                self._filters.move_to_end(client)
-                filt.predict(*request.odometry)
-                filt.update(pose, ambiguous=not valid)
-            return filt.pose
+        if request.odometry is not None and self.filters is not None:
+            self.filters.advance(client, request.odometry)
 
     def _image(self, request: Request, received: float) -> tuple[np.ndarray, float]:
         """The request's image and when it was taken (time.monotonic() seconds)."""

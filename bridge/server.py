@@ -1,11 +1,13 @@
 """The pose server: UDP (SimTwo's text convention) and ZeroMQ request/reply in front of one
 estimator, with SimTwo's camera stream as an optional image source.
 
-Threads: the caller's thread renders and estimates (PyBullet and the network are used from
-that thread only); an I/O thread does all socket input and every ZeroMQ send on the ROUTER
-socket (a ZeroMQ socket belongs to one thread); a third follows the camera stream. Requests
-go through a newest-first `Backlog`; bad ones are answered with an error at once, or dropped
-when they are not text. Nothing a client sends or fails to read grows the server's memory.
+Threads: the caller's thread, the worker, renders and estimates (PyBullet and the network
+are used from that thread only); an I/O thread does all socket input and every ZeroMQ send on
+the ROUTER socket (a ZeroMQ socket belongs to one thread); a third follows the camera stream.
+Requests go through a newest-first `Backlog`; bad ones are answered with an error at once, or
+dropped when they are not text. The I/O thread answers the requests it pushes out of the
+backlog itself and moves their clients' pose filters by their odometry (the filters lock,
+`bridge.pose_filters`). Nothing a client sends or fails to read grows the server's memory.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import logging
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zmq
@@ -24,6 +27,7 @@ from bridge.camera_stream import CameraStream
 from bridge.endpoints import Endpoints
 from bridge.handler import PoseService
 from bridge.images import MAX_SIDE
+from bridge.origin import Origin, UdpPeer, ZmqPeer
 from bridge.protocol import Reply, error_reply
 from bridge.ratelog import RateLimitedLog
 from bridge.textproto import ProtocolError, is_text
@@ -189,8 +193,8 @@ class Server:
                 continue
             if not data:
                 continue  # SimTwo drops empty datagrams too
-            dest = (addr[0], self.endpoints.reply_port or addr[1])
-            self._accept(lambda d=data: protocol.parse_udp(d), ("udp", dest), data)
+            origin = UdpPeer(addr[0], self.endpoints.reply_port or addr[1])
+            self._accept(lambda d=data: protocol.parse_udp(d), origin, data)
 
     def _read_zmq(self) -> None:
         for _ in range(256):
@@ -200,23 +204,22 @@ class Server:
                 return
             # A REQ client puts an empty delimiter after its identity; a DEALER may not.
             n = 2 if len(frames) > 1 and frames[1] == b"" else 1
-            envelope, parts = tuple(frames[:n]), frames[n:]
-            self._accept(lambda p=parts: protocol.parse_zmq(p), ("zmq", envelope), None)
+            origin, parts = ZmqPeer(tuple(frames[:n])), frames[n:]
+            self._accept(lambda p=parts: protocol.parse_zmq(p), origin, None)
 
-    def _accept(self, parse, origin: tuple, raw: bytes | None) -> None:
+    def _accept(self, parse, origin: Origin, raw: bytes | None) -> None:
         """Parse one request; queue it, or answer its fault at once."""
         received = time.monotonic()
         try:
             request = parse()
         except ProtocolError as e:
-            where = _describe(origin)
             if raw is not None and not is_text(raw):
                 self._count("dropped")
                 self._bad(logging.WARNING, "dropped a %d-byte datagram from %s: not text",
-                          len(raw), where)  # fmt: skip
+                          len(raw), origin)  # fmt: skip
                 return
             self._count("errors")
-            self._bad(logging.WARNING, "bad request from %s: %s", where, e)
+            self._bad(logging.WARNING, "bad request from %s: %s", origin, e)
             self._send(origin, error_reply(e.seq, str(e)))
             return
         for job in self.backlog.put(Job(request, received, origin)):
@@ -241,19 +244,21 @@ class Server:
                 return
             self._send_zmq(frames)
 
-    def _send(self, origin: tuple, reply: Reply) -> None:
-        """Send `reply` from the I/O thread."""
-        kind, where = origin
-        if kind == "udp":
-            self._send_udp(where, reply)
+    def _send(
+        self, origin: Origin, reply: Reply, send_zmq: Callable[[list[bytes]], None] | None = None
+    ) -> None:
+        """Send `reply` to `origin`: UDP straight from the calling thread (a UDP socket may be
+        shared), ZeroMQ through `send_zmq` (default: the ROUTER socket, from the I/O thread)."""
+        if isinstance(origin, UdpPeer):
+            self._send_udp(origin, reply)
         else:
-            self._send_zmq([*where, protocol.encode_zmq(reply)])
+            (send_zmq or self._send_zmq)([*origin.envelope, protocol.encode_zmq(reply)])
 
-    def _send_udp(self, dest: tuple[str, int], reply: Reply) -> None:
+    def _send_udp(self, peer: UdpPeer, reply: Reply) -> None:
         try:
-            self._udp.sendto(protocol.encode_udp(reply), dest)
+            self._udp.sendto(protocol.encode_udp(reply), (peer.host, peer.port))
         except OSError as e:  # a full send buffer or an unreachable sender: the reply is lost
-            log.debug("UDP reply to %s:%d lost: %s", dest[0], dest[1], e)
+            log.debug("UDP reply to %s:%d lost: %s", peer.host, peer.port, e)
 
     def _send_zmq(self, frames: list[bytes]) -> None:
         try:
@@ -276,11 +281,8 @@ class Server:
                     reply = self._rejection(job, self._stale)
                 else:
                     reply = self._answer(job)
-                kind, where = job.origin
-                if kind == "udp":
-                    self._send_udp(where, reply)
-                else:
-                    push.send_multipart([*where, protocol.encode_zmq(reply)])
+                # ZeroMQ replies go to the I/O thread, which owns the ROUTER socket
+                self._send(job.origin, reply, push.send_multipart)
         finally:
             push.close(linger=0)
 
@@ -301,10 +303,3 @@ class Server:
 def _any_port(endpoint: str) -> str:
     """ZeroMQ spells 'any free port' as ``*``; accept the socket convention ``:0`` too."""
     return endpoint[:-2] + ":*" if endpoint.endswith(":0") else endpoint
-
-
-def _describe(origin: tuple) -> str:
-    kind, where = origin
-    if kind == "udp":
-        return f"udp {where[0]}:{where[1]}"
-    return f"zmq peer {where[0].hex()[:10]}"

@@ -19,6 +19,7 @@ from bridge.backlog import Backlog, Job
 from bridge.cli import endpoints_from_args
 from bridge.client import Client
 from bridge.images import decode_image, encode_image, rgb_to_simtwo_frame, simtwo_frame_to_rgb
+from bridge.origin import UdpPeer
 from bridge.protocol import Reply, Request
 from bridge.textproto import ProtocolError
 from scenes import Pose2D
@@ -324,7 +325,7 @@ def test_a_udp_client_with_no_server_times_out() -> None:
 
 
 def _job(seq: int, t: float) -> Job:
-    return Job(Request(seq=seq), t, ("udp", ("127.0.0.1", seq)))
+    return Job(Request(seq=seq), t, UdpPeer("127.0.0.1", seq))
 
 
 def test_backlog_answers_the_newest_first_and_pushes_out_the_oldest() -> None:
