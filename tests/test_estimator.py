@@ -26,7 +26,12 @@ import scenes
 from estimator.data.dataset import open_dataset
 from estimator.evaluation.evaluate import evaluate, trunk_key
 from estimator.evaluation.results import _dataset_info, save_training
-from estimator.model.backbones import _REGISTRY, VGG16Features, backbone_spec, load_efficientnet_lite0
+from estimator.model.backbones import (
+    _REGISTRY,
+    VGG16Features,
+    backbone_spec,
+    load_efficientnet_lite0,
+)
 from estimator.model.features import TrunkKey, file_sha256, load_image, trunk_features
 from estimator.model.heads import (
     HeadSpec,
@@ -39,16 +44,16 @@ from estimator.model.heads import (
 )
 from estimator.model.inference import PoseEstimator
 from estimator.model.modeldir import ModelError, load_model
+from estimator.training.epochs import _loss
+from estimator.training.epochs import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from estimator.training.train import (
     TrainConfig,
-    _loss,
     init_config,
     optimizer,
     predict_features,
     resolve_config,
     train,
 )
-from estimator.training.train import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from scenes.markers import aruco_detector, decoded_ids
 from simtwo_bridge.cli import main
 
@@ -623,7 +628,7 @@ def test_a_warm_start_goes_on_from_its_model(tiny: Path, tmp_path, capsys) -> No
 def test_a_warm_start_may_change_its_regularisation(
     tiny: Path, model_dir: Path, tmp_path, capsys, monkeypatch
 ) -> None:
-    import estimator.training.train as training
+    import estimator.training.epochs as training
 
     base = ["train", str(tiny), "--init", str(model_dir), "--repeats", "1", "--quiet",
             "--epochs", "1", "--lr", "1e-12"]  # fmt: skip
@@ -885,11 +890,11 @@ def test_a_warm_start_may_add_skip(tiny: Path, tmp_path) -> None:
 def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     tiny: Path, model_dir: Path, tmp_path
 ) -> None:
-    from estimator.training.train import _held_out
+    from estimator.training.warm_start import held_out
 
     files = [r.file for r in open_dataset(tiny).training_rows()]
     logged: list[str] = []
-    same = _held_out(str(model_dir), open_dataset(tiny), files, logged.append)
+    same = held_out(str(model_dir), open_dataset(tiny), files, logged.append)
     split = json.loads((model_dir / "split.json").read_text())
     assert same is not None and sorted(np.array(files)[same.test]) == sorted(split["test"])
     assert sorted(np.array(files)[same.validation]) == sorted(split["validation"])
@@ -897,7 +902,7 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     old = tmp_path / "old"
     shutil.copytree(model_dir, old)
     (old / "split.json").write_text(json.dumps({"test": split["test"]}))
-    assert _held_out(str(old), open_dataset(tiny), files, logged.append).validation is None
+    assert held_out(str(old), open_dataset(tiny), files, logged.append).validation is None
     assert "a random validation part" in logged[-1]
     # The same file names on a grid of another spacing are other poses.
     other = tmp_path / "other"
@@ -905,13 +910,13 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
     info = json.loads((other / "dataset.json").read_text())
     info["sampling"]["grid"] *= 2
     (other / "dataset.json").write_text(json.dumps(info))
-    assert _held_out(str(model_dir), open_dataset(other), files, logged.append) is None
+    assert held_out(str(model_dir), open_dataset(other), files, logged.append) is None
     assert "another sampling" in logged[-1]
     # A shard of the same grid keeps its names, and so its poses.
     info["sampling"]["grid"] /= 2
     info["sampling"]["shard"] = [1, 2]
     (other / "dataset.json").write_text(json.dumps(info))
-    shard = _held_out(str(model_dir), open_dataset(other), files, logged.append)
+    shard = held_out(str(model_dir), open_dataset(other), files, logged.append)
     assert shard is not None and np.array_equal(shard.test, same.test)
 
 
@@ -1047,7 +1052,7 @@ def test_the_bridge_renders_with_the_training_samples_per_pixel(model_dir, tiny,
 def _in_epoch(monkeypatch, n: int, action) -> None:
     """Call `action` during the n-th epoch of the trainings that follow (counted over every
     model and repetition), as a Ctrl-C or a `kill` would come."""
-    import estimator.training.train as training
+    import estimator.training.epochs as training
 
     calls = {"n": 0}
 

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 
 import estimator.evaluation.report as report
+from estimator.data.dataset import INFO as DATASET_INFO
 from estimator.data.dataset import MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
-from estimator.evaluation.results import SPLIT
 from estimator.markers.baselines import analytic, is_baseline, load_estimator, observe
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.model.features import TrunkKey, cached_features, file_sha256, trunk_features
-from estimator.model.modeldir import LoadedModel, ModelError, load_model
+from estimator.model.modeldir import SPLIT, LoadedModel, ModelError, load_model, read_split
 from estimator.options import PARTS
 from estimator.training.train import predict_features
 
@@ -111,7 +111,7 @@ def _fused(
     from estimator.markers.fusion import fuse_poses
 
     markers = _dataset_analytic(ds, loaded.attitude)
-    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    size = ds.info.size
     seen = markers.locate_all(observe(ds.folder, files, progress), size)
     return fuse_poses(pred, seen, weights)
 
@@ -156,24 +156,17 @@ def scored_files(
             theirs = spec_of(trained.get("sampling"), f'{folder}: "dataset": "sampling"')
         except ValueError as e:
             raise ModelError(str(e)) from e
-        ours = spec_of(ds.info.get("sampling"), f'{ds.folder / "dataset.json"}: "sampling"')
+        ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_INFO}: "sampling"')
         if theirs is None or ours is None or not theirs.shares_poses(ours):
             if part != "test":
                 raise ValueError(f"{ds.folder}: {folder} did not learn from these poses, so "
                                  f"there is no {part} part of its split here")  # fmt: skip
             return [r.file for r in ds.training_rows(keep_ambiguous)], False
-    path = folder / SPLIT
-    try:
-        split = json.loads(path.read_text())
-        test = [str(f) for f in split["test"]]
-        val = [str(f) for f in split.get("validation", [])] if part != "test" else []
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
-        raise ModelError(
-            f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
-        ) from e
+    test, validation = read_split(folder)
+    val = (validation or []) if part != "test" else []
     if part != "test" and not val:
-        raise ModelError(f"{path}: names no validation images (saved before it recorded them), "
-                         f"so its {part} part is not known")  # fmt: skip
+        raise ModelError(f"{folder / SPLIT}: names no validation images (saved before it "
+                         f"recorded them), so its {part} part is not known")  # fmt: skip
     if part == "train":
         if not own:
             raise ValueError(f"{ds.folder}: {folder} learnt from another render of these poses; "
@@ -202,8 +195,8 @@ def _dataset_analytic(ds: Dataset, attitude: str | None = None):
     as the robot stands in the dataset)."""
     import scenes
 
-    attitude = attitude or ds.info.get("attitude", "placed")
-    return analytic(scenes.load(ds.info["scene"]["path"]), attitude)
+    attitude = attitude or ds.info.attitude
+    return analytic(scenes.load(ds.info.scene_path), attitude)
 
 
 def evaluate_baseline(
@@ -221,7 +214,7 @@ def evaluate_baseline(
     files, held_out = scored_files(Path(folder), b.info, ds, keep_ambiguous)
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
-    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    size = ds.info.size
     pred = b.locate_all(observe(ds.folder, files, progress), size)
     ok = np.isfinite(pred).all(axis=1)
     if not ok.any():

@@ -15,11 +15,17 @@ from estimator.data.dataset import MANIFEST
 from estimator.metrics import summarize
 from estimator.model.features import file_sha256, load_image
 from estimator.model.inference import PoseEstimator, time_inference
-from estimator.model.modeldir import WEIGHTS, LoadedModel, network_info, save_model, write_info
+from estimator.model.modeldir import (
+    WEIGHTS,
+    LoadedModel,
+    network_info,
+    save_model,
+    write_info,
+    write_split,
+)
 from estimator.model.network import PoseHeads, PoseModel, Tail
 from estimator.training.train import TrainResult
 
-SPLIT = "split.json"
 TIMED_IMAGES = 20
 
 
@@ -69,10 +75,7 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     }
     save_model(out, model, info)
     rep = result.repetitions[0]
-    parts = {"test": rep.test, "validation": rep.val}
-    (out / SPLIT).write_text(
-        json.dumps({k: [result.files[i] for i in v] for k, v in parts.items()}, indent=0) + "\n"
-    )
+    write_split(out, [result.files[i] for i in rep.test], [result.files[i] for i in rep.val])
     estimator = PoseEstimator(LoadedModel(out, model, info))
     images = [load_image(ds.folder / result.files[i]) for i in rep.test[:TIMED_IMAGES]]
     timing = time_inference(estimator, images)
@@ -106,12 +109,12 @@ def _dataset_info(result: TrainResult) -> dict:
     return {
         "path": str(ds.folder.resolve()),
         "manifest_sha256": file_sha256(ds.folder / MANIFEST),
-        "scene_hash": ds.info.get("scene", {}).get("content_hash"),
-        "image": ds.info.get("image"),
-        "camera": ds.info.get("camera"),
-        "attitude": ds.info.get("attitude", "placed"),  # how the robot stood in the renders
-        "supersample": ds.info.get("supersample", 1),  # samples per pixel along each axis
-        "sampling": ds.info.get("sampling"),  # what its file names stand for (see _held_out)
+        "scene_hash": ds.info.scene_hash,
+        "image": ds.info.raw.get("image"),
+        "camera": ds.info.camera,
+        "attitude": ds.info.attitude,  # how the robot stood in the renders
+        "supersample": ds.info.supersample,  # samples per pixel along each axis
+        "sampling": ds.info.sampling,  # what its file names stand for (see _held_out)
         "images_used": len(result.files),
         "keep_ambiguous": result.config.keep_ambiguous,
     }

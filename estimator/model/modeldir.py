@@ -190,6 +190,27 @@ def read_info(folder: str | Path) -> dict[str, Any]:
     return info
 
 
+def write_split(folder: Path, test: list[str], validation: list[str]) -> None:
+    """Write split.json: the saved model's test and validation images, by file name."""
+    parts = {"test": test, "validation": validation}
+    (folder / SPLIT).write_text(json.dumps(parts, indent=0) + "\n")
+
+
+def read_split(folder: str | Path) -> tuple[list[str], list[str] | None]:
+    """The test and validation images split.json names (validation None where it was saved
+    before it recorded them); ModelError naming the file where it is unreadable."""
+    path = Path(folder) / SPLIT
+    try:
+        split = json.loads(path.read_text())
+        test = [str(f) for f in split["test"]]
+        val = [str(f) for f in split["validation"]] if "validation" in split else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        raise ModelError(
+            f"{path}: unreadable ({e!r}); it names the test images of the training dataset"
+        ) from e
+    return test, val
+
+
 def read_description(
     path: Path, kind: str, version: int, error: type[ValueError], what: str
 ) -> dict[str, Any]:
