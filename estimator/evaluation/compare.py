@@ -52,6 +52,7 @@ from estimator.metrics import (
 )
 from estimator.model.export import ONNX_FILE
 from estimator.model.features import file_sha256, load_image
+from estimator.model.modeldir import SPLIT
 from estimator.training.train import split_indices
 
 if TYPE_CHECKING:
@@ -166,7 +167,7 @@ def compare(
                              "sampling": ds.info.get("sampling")}  # fmt: skip
         folder = save_baseline(out / b.method, b)
         test_files = [files[i] for i in tests[0]]
-        (folder / "split.json").write_text(json.dumps({"test": test_files}) + "\n")
+        (folder / SPLIT).write_text(json.dumps({"test": test_files}) + "\n")
         m.mb = sum(p.stat().st_size for p in folder.iterdir()) / 1e6
     timing_images = images[:20] if images is not None else _images(
         ds, [files[i] for i in tests[0][:20]], False)  # fmt: skip

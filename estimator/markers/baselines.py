@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
+from estimator.data.dataset import DEFAULT_SIZE
 from estimator.estimate import Estimate, Estimator, as_rgb
 from estimator.markers.forest import fit_forest, forest_poses, marker_features
 from estimator.markers.marker_map import learn_map
@@ -38,7 +39,6 @@ FOREST = "forest.skops"
 KIND = "simtwo-bridge baseline"
 FORMAT_VERSION = 1
 METHODS = ("analytic", "marker-map", "forest")
-DEFAULT_SIZE = (224, 168)
 
 
 class BaselineError(ValueError):
