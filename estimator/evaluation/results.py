@@ -114,7 +114,7 @@ def _dataset_info(result: TrainResult) -> dict:
         "camera": ds.info.camera,
         "attitude": ds.info.attitude,  # how the robot stood in the renders
         "supersample": ds.info.supersample,  # samples per pixel along each axis
-        "sampling": ds.info.sampling,  # what its file names stand for (see _held_out)
+        "sampling": ds.info.sampling,  # what its file names stand for (see warm_start.held_out)
         "images_used": len(result.files),
         "keep_ambiguous": result.config.keep_ambiguous,
     }

@@ -31,7 +31,7 @@ _VGG16_CLASSIFIER_SHAPES: dict[str, tuple[int, ...]] = {
 class VGG16Features(nn.Module):
     """VGG16's 13 convolutions with ReLU and its 5 max-pools, named as torchvision's `features`.
 
-    Input: N×3×H×W float32 from `preprocess_vgg16`. Output: the last pool,
+    Input: N×3×H×W float32 from `backbones.preprocess_vgg16`. Output: the last pool,
     N×512×floor(H/32)×floor(W/32) (224 wide × 168 high gives 512×5×7). Randomly initialised;
     use `load_vgg16`.
     """

@@ -36,7 +36,7 @@ class TrainConfig:
     batch-norm scales are not decayed.
     init: a model directory whose tail and heads (and target coding) each repetition starts
     from instead of random weights (``--init``): a warm start, e.g. on re-rendered data. Its
-    architecture must be this configuration's; see `init_config`.
+    architecture must be this configuration's; see `warm_start.init_config`.
     """
 
     preset: str = "default"

@@ -202,7 +202,8 @@ def _tail_output_shape(tail: Tail, trunk_shape: tuple[int, ...]) -> tuple[int, i
 def _check_frozen_front(tail: Tail, backbone: torch.nn.Module, trained: int) -> None:
     """The tail's frozen blocks (those in front of its last `trained`) must be the backbone's
     own, or the cached features in front of the trained blocks would not be their output.
-    `init_config` ensures it: a warm start never trains fewer blocks than its model did."""
+    `warm_start.init_config` ensures it: a warm start never trains fewer blocks than its model
+    did."""
     n = len(backbone._blocks)
     front = list(tail.blocks)[: tail.tail_blocks - trained]
     pairs = list(zip(front, backbone._blocks[n - tail.tail_blocks : n - trained], strict=True))
