@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from bridge import textproto
 from bridge.images import FORMATS
 from bridge.textproto import ProtocolError
+from estimator.estimate import Estimate
 from scenes import Pose2D
 
 ODO_FIELDS = ("odo_left", "odo_right")  # encoder counts of the last control period
@@ -66,6 +67,13 @@ class Reply:
     def ok(self) -> bool:
         """True when the reply holds an estimate."""
         return self.error is None
+
+    def estimate(self) -> Estimate | None:
+        """The estimate the reply holds (not the filtered pose), as the estimator gave it;
+        None for an error reply."""
+        if not self.ok:
+            return None
+        return Estimate(self.x, self.y, self.theta, self.markers, not self.valid)
 
     def fields(self) -> dict[str, float | int | str]:
         """The reply's fields in wire order, absent ones left out."""

@@ -13,22 +13,27 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from estimator.estimate import Estimate
+from estimator.estimate import Estimate, Estimator
 from estimator.tracking.ekf import FilterNoise, Odometry, PoseFilter
 from scenes import Pose2D
+from scenes.transforms import wrap_angle
 from sim.route import Follower, Route
 from sim.simtwo_api import SimTwoAPI
 from sim.simulator import Sim
+
+if TYPE_CHECKING:
+    from bridge.client import Client
 
 # Given the sim, the estimator's answer for the robot's current view (None: no answer).
 EstimateSource = Callable[[Sim], Estimate | None]
 
 
-def local_source(estimator) -> EstimateSource:
-    """Estimate in this process from the sim's camera (a `PoseEstimator`)."""
+def local_source(estimator: Estimator) -> EstimateSource:
+    """Estimate in this process from the sim's camera."""
 
     def estimate(sim: Sim) -> Estimate:
         return estimator.predict(sim.camera())
@@ -36,16 +41,14 @@ def local_source(estimator) -> EstimateSource:
     return estimate
 
 
-def bridge_source(client) -> EstimateSource:
-    """Ask a bridge (`bridge.Client`): over UDP with the true pose (the bridge renders, as in
+def bridge_source(client: Client) -> EstimateSource:
+    """Ask a bridge: over UDP with the true pose (the bridge renders, as in
     co-simulation with SimTwo), over ZeroMQ with the sim's camera image."""
     over_udp = client.address.startswith("udp://")
 
     def estimate(sim: Sim) -> Estimate | None:
         reply = client.query(sim.pose()) if over_udp else client.query(image=sim.camera())
-        if not reply.ok:
-            return None
-        return Estimate(reply.x, reply.y, reply.theta, reply.markers, not reply.valid)
+        return reply.estimate()
 
     return estimate
 
@@ -91,6 +94,9 @@ class Sample:
 
 @dataclass
 class Trajectory:
+    """A route driven: every control period's `Sample`, when each waypoint was reached, and
+    how the filter took the estimates."""
+
     route: Route
     samples: list[Sample] = field(default_factory=list)
     reached: list[float] = field(default_factory=list)  # s, when each waypoint was reached
@@ -180,7 +186,7 @@ def errors(trajectory: Trajectory) -> dict[str, dict[str, float]]:
         if not pairs:
             return {}
         pos = np.array([math.hypot(a.x - b.x, a.y - b.y) for a, b in pairs])
-        head = np.array([abs(math.remainder(a.theta - b.theta, math.tau)) for a, b in pairs])
+        head = np.array([abs(wrap_angle(a.theta - b.theta)) for a, b in pairs])
         return {"pos_mean": float(pos.mean()), "pos_p95": float(np.percentile(pos, 95)),
                 "pos_max": float(pos.max()), "theta_mean": float(head.mean()),
                 "theta_p95": float(np.percentile(head, 95)), "theta_max": float(head.max()),
