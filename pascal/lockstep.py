@@ -17,15 +17,17 @@ import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 from pascal.build import PascalError
 from scenes import Pose2D, Scene
 
 
 @dataclass(frozen=True)
-class AxisState:
-    """One axis before a Control call: joint angle (rad), speed (rad/s), encoder counts of
-    the last period, motor current (A) and voltage (V)."""
+class AxisReading:
+    """One axis as the host's Get* functions report it before a Control call: joint angle
+    (rad), speed (rad/s), encoder counts of the last period, motor current (A) and voltage
+    (V)."""
 
     pos: float
     speed: float
@@ -41,7 +43,25 @@ class RobotState:
 
     pose: Pose2D
     velocity: Pose2D
-    axes: tuple[AxisState, ...]
+    axes: tuple[AxisReading, ...]
+
+
+class Move(NamedTuple):
+    """A SetRobotPos call: the robot and where it was put (world frame; m, rad)."""
+
+    robot: int
+    x: float
+    y: float
+    z: float
+    theta: float
+
+
+class Datagram(NamedTuple):
+    """A datagram the script sent, and where to (IPv4 address, UDP port)."""
+
+    ip: str
+    port: int
+    data: bytes
 
 
 @dataclass
@@ -50,9 +70,9 @@ class Outcome:
 
     volts: dict[tuple[int, int], float] = field(default_factory=dict)  # (robot, axis) → V
     torques: dict[tuple[int, int], float] = field(default_factory=dict)  # → N·m
-    moves: list[tuple[int, float, float, float, float]] = field(default_factory=list)
+    moves: list[Move] = field(default_factory=list)
     log: list[str] = field(default_factory=list)  # WriteLn lines
-    sent: list[tuple[str, int, bytes]] = field(default_factory=list)  # (ip, port, datagram)
+    sent: list[Datagram] = field(default_factory=list)
     received: list[bytes] = field(default_factory=list)  # datagrams read before the call
     missing: int = 0  # replies the host waited for in vain
     error: str | None = None  # the exception that stopped the script
@@ -135,11 +155,11 @@ class Host:
             elif kind == "torque":
                 out.torques[int(words[0]), int(words[1])] = float(words[2])
             elif kind == "setpos":
-                out.moves.append((int(words[0]), *map(float, words[1:5])))
+                out.moves.append(Move(int(words[0]), *map(float, words[1:5])))
             elif kind == "log":
                 out.log.append(_unhex(words[0]).decode("latin-1"))
             elif kind == "sent":
-                out.sent.append((words[0], int(words[1]), _unhex(words[2])))
+                out.sent.append(Datagram(words[0], int(words[1]), _unhex(words[2])))
             elif kind == "recv":
                 out.received.append(_unhex(words[0]))
             elif kind == "missing":

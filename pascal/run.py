@@ -1,7 +1,7 @@
 """A SimTwo script driving the Python sim: the host runs Control once per script period, the
 sim applies the references it set and steps the physics for that period.
 
-The trajectory is recorded as `sim.simulator`'s is (true, estimated, filtered, odometry) from what
+The trajectory is recorded as `sim.closed_loop`'s is (true, estimated, filtered, odometry) from what
 the Python side sees: the true pose and encoder counts from the sim, and the estimate and
 filtered pose from the bridge's replies the script read, each matched by ``seq`` to the period
 whose query it answers. A period whose query got no filtered pose has the last one moved by the
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from bridge.protocol import decode_udp_reply, parse_udp
 from bridge.textproto import ProtocolError
 from estimator.estimate import Estimate
-from pascal.lockstep import AxisState, Host, Outcome, RobotState
+from pascal.lockstep import AxisReading, Host, Outcome, RobotState
 from scenes import Pose2D
 from sim.closed_loop import Sample, Trajectory
 from sim.route import Route
@@ -70,8 +70,8 @@ def robot_states(sim: Sim) -> list[RobotState]:
     """Every robot's state now, as the script's Get* functions report it."""
     api, out = sim.api, []
     for r, robot in enumerate(sim.scene.robots):
-        axes = tuple(AxisState(api.GetAxisPos(r, i), api.GetAxisSpeed(r, i), api.GetAxisOdo(r, i),
-                               api.GetAxisI(r, i), api.GetAxisU(r, i))
+        axes = tuple(AxisReading(api.GetAxisPos(r, i), api.GetAxisSpeed(r, i),
+                                 api.GetAxisOdo(r, i), api.GetAxisI(r, i), api.GetAxisU(r, i))
                      for i in range(len(robot.axes)))  # fmt: skip
         out.append(RobotState(sim.physics.robot_pose(r), sim.physics.robot_velocity(r), axes))
     return out
@@ -83,8 +83,8 @@ def apply(api: SimTwoAPI, outcome: Outcome) -> None:
         api.SetAxisVoltageRef(r, i, volts)
     for (r, i), torque in outcome.torques.items():
         api.SetAxisTorqueRef(r, i, torque)
-    for r, x, y, z, theta in outcome.moves:
-        api.SetRobotPos(r, x, y, z, theta)
+    for m in outcome.moves:
+        api.SetRobotPos(m.robot, m.x, m.y, m.z, m.theta)
 
 
 def run_script(
@@ -148,10 +148,10 @@ def run_script(
                 echo(t, line)
         run.waited_in_vain += result.missing
         _match_replies(result, sent_at, estimates, filtered, run)
-        for _, port, data in result.sent:
-            if bridge_port is None or port == bridge_port:
+        for datagram in result.sent:
+            if bridge_port is None or datagram.port == bridge_port:
                 try:
-                    sent_at[parse_udp(data).seq] = k
+                    sent_at[parse_udp(datagram.data).seq] = k
                     run.queries += 1
                 except ProtocolError:
                     pass
@@ -194,6 +194,6 @@ def _match_replies(result: Outcome, sent_at: dict[int, int], estimates: dict[int
         if k is None or not reply.ok:
             continue
         run.answered += 1
-        estimates[k] = Estimate(reply.x, reply.y, reply.theta, reply.markers, not reply.valid)
+        estimates[k] = reply.estimate()
         if reply.filtered is not None:
             filtered[k] = reply.filtered

@@ -16,7 +16,7 @@ import pytest
 import scenes
 from pascal.build import INSTALL_HINT, SHIPPED, PascalError, compile_script, find_fpc
 from pascal.funclist import read_funclist, unknown_calls
-from pascal.lockstep import AxisState, Host, RobotState
+from pascal.lockstep import AxisReading, Host, RobotState
 from scenes import Pose2D
 from simtwo_bridge.cli import main
 
@@ -39,7 +39,7 @@ def write_script(folder: Path, body: str, name: str = "control.pas") -> Path:
 
 def still(odo: int = 0) -> list[RobotState]:
     """A state for the bundled scene's one robot: at the origin, two axes."""
-    axis = AxisState(0.0, 0.0, odo, 0.0, 0.0)
+    axis = AxisReading(0.0, 0.0, odo, 0.0, 0.0)
     return [RobotState(Pose2D(0.25, -0.5, 1.0), Pose2D(0.0, 0.0, 0.0), (axis, axis))]
 
 
