@@ -30,9 +30,9 @@ from estimator.tracking.ekf import noise_for_model
 from pascal.build import compile_script
 from pascal.lockstep import Host
 from pascal.run import Visits, run_script
-from sim.cli import ROUTES, error_cells
 from sim.closed_loop import bridge_source, drive_route, errors
-from sim.route import load_route
+from sim.report import error_cells
+from sim.route import ROUTES, load_route
 from sim.simulator import Sim
 
 CONSTANT = """procedure Control;

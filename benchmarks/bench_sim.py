@@ -45,9 +45,9 @@ from estimator.markers.fusion import with_markers
 from estimator.model.inference import BUNDLED_MODEL, PoseEstimator
 from estimator.tracking.ekf import FilterNoise, noise_for_model
 from scenes.transforms import rotation
-from sim.cli import ROUTES, error_cells
 from sim.closed_loop import SlippingEncoders, drive_route, errors, local_source
-from sim.route import load_route
+from sim.report import error_cells
+from sim.route import ROUTES, load_route
 from sim.simulator import Sim
 
 START_SHIFT_M = 0.02  # --starts: largest move of a start, per axis

@@ -84,9 +84,11 @@ def _run(args: argparse.Namespace) -> int:
     from pascal.build import compile_script, script_path
     from pascal.lockstep import Host
     from pascal.run import run_script
-    from sim.cli import ROUTES, summary_text, write_outputs
-    from sim.route import load_route
-    from sim.simulator import CameraPublisher, Sim
+    from scenes.camera import SIMTWO_FRAME
+    from sim.camera_publisher import CameraPublisher
+    from sim.report import summary_text, write_outputs
+    from sim.route import load_route, scene_route
+    from sim.simulator import Sim
 
     scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
     model = args.model
@@ -96,7 +98,7 @@ def _run(args: argparse.Namespace) -> int:
         model = BUNDLED_MODEL
     route_file = args.route
     if route_file is None and args.script == "route":
-        route_file = scene.folder / ROUTES / "tour.toml"
+        route_file = scene_route(scene)
     route = load_route(route_file) if route_file is not None else None
     overrides = dict(_constant(item) for item in args.const)
     constants = dict(scene.constants)
@@ -109,7 +111,7 @@ def _run(args: argparse.Namespace) -> int:
         publisher = CameraPublisher("tcp://127.0.0.1:*")
         bridge_args += ["--simtwo-camera", publisher.endpoint]
         constants["BRIDGECAMERASTREAM"] = 1.0
-        size = (640, 480)
+        size = SIMTWO_FRAME
 
         def before(sim) -> None:
             publisher.publish(sim.camera())

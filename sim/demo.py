@@ -44,9 +44,9 @@ def _demo(args: argparse.Namespace) -> int:
     from estimator.metrics import summarize
     from estimator.model.inference import BUNDLED_MODEL, PoseEstimator
     from estimator.tracking.ekf import noise_for_model
-    from sim.cli import ROUTES, summary_text, write_outputs
     from sim.closed_loop import drive_route, local_source
-    from sim.route import load_route
+    from sim.report import summary_text, write_outputs
+    from sim.route import load_route, scene_route
     from sim.simulator import Sim
 
     t0 = time.monotonic()
@@ -71,7 +71,7 @@ def _demo(args: argparse.Namespace) -> int:
           f"(report: {out / 'eval' / 'report.md'})")  # fmt: skip
     print(table1(summarize([evals[0].metrics]), "off-grid poses", format="text"), "\n")
 
-    route = load_route(scene.folder / ROUTES / "tour.toml")
+    route = load_route(scene_route(scene))
     noise = noise_for_model(estimator.info.get("metrics", {}))
     with Sim(scene, image_size=estimator.input_size, supersample=estimator.supersample) as sim:
         run = drive_route(sim, route, local_source(estimator), seconds=args.seconds,

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from estimator.tracking.ekf import Odometry
-from scenes import Pose2D
+from scenes import Pose2D, Scene
 from scenes.model import Drive
 from scenes.transforms import wrap_angle
 from sim.motor import volts_for_speed
@@ -34,6 +34,7 @@ else:  # pragma: no cover - Python 3.10
 
 DEFAULT_TOLERANCE = 0.03  # m
 HEADING_TOLERANCE = math.radians(5)
+ROUTES = "routes"  # folder of a scene with its route files
 
 
 class RouteError(ValueError):
@@ -56,6 +57,11 @@ class Route:
     name: str
     waypoints: tuple[Waypoint, ...]
     source: Path | None = None
+
+
+def scene_route(scene: Scene, name: str = "tour") -> Path:
+    """The route file `name` shipped with `scene`: ROUTES/NAME.toml in its folder."""
+    return scene.folder / ROUTES / f"{name}.toml"
 
 
 def load_route(path: str | Path) -> Route:

@@ -3,8 +3,8 @@
 Each script period (the scene's, 40 ms by default) the loop does what SimTwo does (spec
 §4.5): update every axis' encoder counts, reset voltage and torque references to 0, call
 the controller once, then run the period's 1 ms physics steps. The camera renders the robot's
-view each period (or every `decimation` periods) and can be published in SimTwo's camera
-format (`CameraPublisher`).
+view when asked (`Sim.camera`); `sim.camera_publisher` sends such views as SimTwo's Cameras
+window does.
 """
 
 from __future__ import annotations
@@ -12,10 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import zmq
 
 import scenes
-from bridge.images import rgb_to_simtwo_frame
 from estimator.tracking.ekf import Odometry, odometry_of
 from scenes.camera import SIMTWO_FRAME
 from sim.physics import Physics
@@ -87,31 +85,3 @@ class Sim:
     def odometry(self) -> Odometry:
         """Wheel radius, track and encoder resolution of the camera robot's axes 0 and 1."""
         return odometry_of(self.scene.robots[self.robot])
-
-
-class CameraPublisher:
-    """A ZeroMQ PUB socket sending frames exactly as SimTwo's Cameras window does (spec
-    §3.6): bound at `endpoint` (e.g. ``tcp://127.0.0.1:9899``), send high-water mark 2, one
-    single-part message of 640×480 BGRA pixels, bottom row first, per frame."""
-
-    def __init__(self, endpoint: str, context: zmq.Context | None = None) -> None:
-        self._socket = (context or zmq.Context.instance()).socket(zmq.PUB)
-        self._socket.setsockopt(zmq.SNDHWM, 2)
-        self._socket.setsockopt(zmq.LINGER, 0)
-        self._socket.bind(endpoint)
-        self.endpoint = self._socket.getsockopt(zmq.LAST_ENDPOINT).decode()
-        self.sent = 0
-
-    def publish(self, rgb: np.ndarray) -> None:
-        """Send one frame (a 640×480 RGB image); dropped, as SimTwo's, when nobody keeps up."""
-        if (rgb.shape[1], rgb.shape[0]) != SIMTWO_FRAME:
-            w, h = rgb.shape[1], rgb.shape[0]
-            raise ValueError(f"SimTwo's camera frames are 640×480, not {w}×{h}")
-        try:
-            self._socket.send(rgb_to_simtwo_frame(rgb), zmq.DONTWAIT)
-            self.sent += 1
-        except zmq.Again:
-            pass
-
-    def close(self) -> None:
-        self._socket.close(linger=0)

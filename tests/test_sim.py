@@ -27,6 +27,7 @@ from estimator.tracking.ekf import (
 )
 from scenes import Pose2D
 from scenes.model import Drive, Motor
+from sim.camera_publisher import CameraPublisher
 from sim.closed_loop import (
     Sample,
     SlippingEncoders,
@@ -37,7 +38,7 @@ from sim.closed_loop import (
 )
 from sim.motor import AxisState, motor_torque, volts_for_speed
 from sim.route import Route, RouteError, Waypoint, load_route
-from sim.simulator import CameraPublisher, Sim
+from sim.simulator import Sim
 
 AGV = Drive(motor=Motor(ri=6.1, li=3.4e-3, ki=0.2585, vmax=8.2, imax=3.0), gear_ratio=1.0,
             encoder_ppr=360, friction_bv=0.0012, friction_fc=0.0169)  # fmt: skip

@@ -1,0 +1,96 @@
+"""A run's report: its trajectory, a plot of its paths over the field and a summary of its
+errors, as the ``sim``, ``demo`` and ``pascal run`` commands write them."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from sim.closed_loop import Trajectory, errors, write_csv
+
+if TYPE_CHECKING:
+    from scenes import Scene
+
+
+def write_outputs(run: Trajectory, scene: Scene, out: Path, extra: dict | None = None) -> dict:
+    """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary.
+    `extra` adds to the summary; its "facts", a sentence, replaces the one on the filter."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(run, out / "trajectory.csv")
+    summary = {
+        "route": run.route.name,
+        "waypoints": len(run.route.waypoints),
+        "reached": len(run.reached),
+        "reached_at_s": run.reached,
+        "seconds": run.samples[-1].t if run.samples else 0.0,
+        "estimates_accepted": run.accepted,
+        "estimates_rejected": run.rejected,
+        "relocalized": run.relocalized,
+        "errors": errors(run),
+        **(extra or {}),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "summary.md").write_text(summary_text(run, summary) + "\n\n![paths](paths.png)\n")
+    plot_paths(run, scene, out / "paths.png")
+    return summary
+
+
+def summary_text(run: Trajectory, summary: dict) -> str:
+    """The summary as a Markdown table: errors of odometry, estimates and filter."""
+    facts = summary.get("facts") or (
+        f"Estimates used by the filter: {summary['estimates_accepted']}, gated out: "
+        f"{summary['estimates_rejected']}, relocalized: {summary.get('relocalized', 0)}."
+    )
+    lines = [f"# {summary['route']}", "",
+             f"Reached {summary['reached']} of {summary['waypoints']} waypoints in "
+             f"{summary['seconds']:.1f} s of simulated time. {facts}", "",
+             "| pose from | position error mean / p95 / max [mm] | heading error mean / p95 / "
+             "max [°] |", "|---|--:|--:|"]  # fmt: skip
+    names = {"odometry": "odometry alone", "estimates": "raw estimates (valid)",
+             "filter": "filter"}  # fmt: skip
+    for key, label in names.items():
+        lines.append(f"| {label} | {error_cells(summary['errors'][key])} |")
+    return "\n".join(lines)
+
+
+def error_cells(e: dict[str, float]) -> str:
+    """Two Markdown cells: position error mean / p95 / max in mm, heading error in degrees."""
+    if not e:
+        return "— | —"
+    return (f"{e['pos_mean'] * 1e3:.1f} / {e['pos_p95'] * 1e3:.1f} / {e['pos_max'] * 1e3:.1f} | "
+            f"{math.degrees(e['theta_mean']):.2f} / {math.degrees(e['theta_p95']):.2f} / "
+            f"{math.degrees(e['theta_max']):.2f}")  # fmt: skip
+
+
+def plot_paths(run: Trajectory, scene: Scene, path: Path) -> Path:
+    """Top view of the field with the true, filtered, odometry and estimated paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from estimator.data.contact_sheet import draw_top_view
+
+    fig, ax = plt.subplots(figsize=(10, 7.5))
+    draw_top_view(ax, scene)
+    s = run.samples
+    est = [x.estimate for x in s if x.estimate is not None and not x.estimate.ambiguous]
+    if est:
+        ax.scatter([e.pose.x for e in est], [e.pose.y for e in est], s=4, color="tab:orange",
+                   alpha=0.5, label="estimates", zorder=4)  # fmt: skip
+    for attr, colour, label in (("odometry", "tab:purple", "odometry alone"),
+                                ("filtered", "tab:blue", "filter"),
+                                ("true", "black", "true")):  # fmt: skip
+        ax.plot([getattr(x, attr).x for x in s], [getattr(x, attr).y for x in s], color=colour,
+                lw=1.2, label=label, zorder=5)  # fmt: skip
+    wps = run.route.waypoints
+    ax.scatter([w.x for w in wps], [w.y for w in wps], marker="x", s=60, color="red",
+               label="waypoints", zorder=6)  # fmt: skip
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{run.route.name}: reached {len(run.reached)} of {len(wps)}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
