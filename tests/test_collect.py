@@ -65,16 +65,16 @@ def test_collects_every_spot_and_heading(small: Path) -> None:
     assert sorted({r.theta for r in ds.rows}) == pytest.approx(
         [-math.pi / 2, 0, math.pi / 2, math.pi]
     )
-    assert ds.info["status"] == "complete" and ds.info["counts"]["images"] == 100
-    assert ds.info["image"] == {"width": 80, "height": 60, "format": "png"}
-    assert "free" in ds.info["free_space"]["rule"]
+    assert ds.info.raw["status"] == "complete" and ds.info.raw["counts"]["images"] == 100
+    assert ds.info.raw["image"] == {"width": 80, "height": 60, "format": "png"}
+    assert "free" in ds.info.raw["free_space"]["rule"]
     assert all(cv2.imread(str(small / r.file)).shape == (60, 80, 3) for r in ds.rows[:5])
 
 
 def test_labels_round_trip(small: Path, bundled: scenes.Scene) -> None:
     ds = open_dataset(small)
     rows = ds.rows
-    assert ds.info["attitude"] == "rest"
+    assert ds.info.attitude == "rest"
     with scenes.World(bundled, width=SIZE[0], height=SIZE[1], attitude="rest") as world:
         for row in rows[::17]:
             again = world.render(scenes.Pose2D(row.x, row.y, row.theta))
@@ -101,7 +101,7 @@ def test_default_training_set_leaves_ambiguous_images_out(edge: Path) -> None:
     ds = open_dataset(edge)
     assert all(not r.ambiguous for r in ds.training_rows())
     assert len(ds.training_rows(keep_ambiguous=True)) == len(ds.rows)
-    assert ds.info["counts"]["ambiguous"] == sum(r.ambiguous for r in ds.rows)
+    assert ds.info.raw["counts"]["ambiguous"] == sum(r.ambiguous for r in ds.rows)
 
 
 def test_no_spot_is_inside_an_obstacle(tmp_path: Path, space, bundled: scenes.Scene) -> None:
@@ -297,7 +297,7 @@ def test_supersampled_collection_is_recorded_and_resumes_only_as_such(
             "--out", str(out)]  # fmt: skip
     assert main([*args, "--supersample", "2"]) == 0
     ds = open_dataset(out)
-    assert ds.info["supersample"] == 2 and len(ds.rows) == 12
+    assert ds.info.supersample == 2 and len(ds.rows) == 12
     with scenes.World(bundled, width=80, height=60, attitude="rest", supersample=2) as world:
         for row in ds.rows[::4]:
             again = world.render(scenes.Pose2D(row.x, row.y, row.theta))

@@ -25,7 +25,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon, Rectangle
 
 import scenes
-from estimator.data.dataset import Dataset, DatasetError, Row, open_dataset
+from estimator.data.dataset import Dataset, DatasetError, DatasetInfo, Row, open_dataset
 from estimator.data.freespace import FreeSpace, free_space
 
 _DPI = 100
@@ -143,13 +143,10 @@ def contact_sheet(
     return out
 
 
-def _aspect(info: dict[str, Any]) -> float:
-    """Width / height of the stored images (4:3 when dataset.json does not say)."""
-    image = info.get("image") or {}
-    try:
-        return float(image["width"]) / float(image["height"])
-    except (KeyError, TypeError, ValueError, ZeroDivisionError):
-        return 4 / 3
+def _aspect(info: DatasetInfo) -> float:
+    """Width / height of the stored images."""
+    w, h = info.size
+    return w / h if h > 0 else 4 / 3
 
 
 def _grid_shape(n: int, aspect: float) -> tuple[int, int]:
@@ -163,8 +160,7 @@ def _headline(data: Dataset) -> str:
     n = len(data.rows)
     ambiguous = sum(r.ambiguous for r in data.rows)
     share = 100 * ambiguous / n if n else 0.0
-    image = data.info.get("image") or {}
-    size = f"{image.get('width', '?')}×{image.get('height', '?')} px"
+    size = f"{data.info.size[0]}×{data.info.size[1]} px"
     return (
         f"{data.folder.resolve().name}: {n} images, {ambiguous} ambiguous ({share:.1f} %), {size}"
     )
@@ -207,10 +203,10 @@ def draw_top_view(ax: Axes, scene: scenes.Scene) -> None:
     ax.set_ylabel("world y (m)")
 
 
-def _scene_map(info: dict[str, Any]) -> _SceneMap:
+def _scene_map(info: DatasetInfo) -> _SceneMap:
     """The scene of the dataset, for the map; without it (moved or deleted) only the spots
     can be drawn, which is still worth a sheet, so failures become a note, not an error."""
-    path = (info.get("scene") or {}).get("path")
+    path = info.scene_path
     try:
         scene = scenes.load(path) if path else None
     except (scenes.SceneError, OSError) as e:
@@ -219,8 +215,7 @@ def _scene_map(info: dict[str, Any]) -> _SceneMap:
         return _SceneMap(None, frozenset(), (), "scene not drawn: no scene with a camera")
     robot = scene.camera.robot
     others = frozenset(r.name for i, r in enumerate(scene.robots) if i != robot)
-    recorded = (info.get("scene") or {}).get("content_hash")
-    note = "" if recorded in (None, scene.content_hash) else "scene changed since collection"
+    note = "" if info.scene_hash == scene.content_hash else "scene changed since collection"
     return _SceneMap(free_space(scene, robot), others, scene.markers, note)
 
 
@@ -252,9 +247,9 @@ def _draw_map(sub: SubFigure, data: Dataset, scene: _SceneMap) -> None:
     )
 
 
-def _sampling_text(info: dict[str, Any]) -> str:
+def _sampling_text(info: DatasetInfo) -> str:
     """How the spots were sampled, for the map's title ("" when dataset.json does not say)."""
-    sampling = info.get("sampling") or {}
+    sampling = info.sampling or {}
     if sampling.get("random"):
         return f", {sampling['random']} random poses"
     if sampling.get("grid"):
@@ -298,9 +293,9 @@ def _draw_floor(ax: Axes, scene: _SceneMap) -> None:
     ax.set_ylim(y0 - margin, y1 + margin)
 
 
-def _draw_region(ax: Axes, info: dict[str, Any]) -> None:
+def _draw_region(ax: Axes, info: DatasetInfo) -> None:
     """The sampling region of dataset.json as a dashed rectangle."""
-    region = (info.get("sampling") or {}).get("region")
+    region = (info.sampling or {}).get("region")
     if region and len(region) == 4:
         x0, y0, x1, y1 = (float(v) for v in region)
         ax.add_patch(
@@ -317,7 +312,7 @@ def _draw_region(ax: Axes, info: dict[str, Any]) -> None:
         )
 
 
-def _draw_spots(ax: Axes, spots: list[Spot], info: dict[str, Any]) -> PathCollection:
+def _draw_spots(ax: Axes, spots: list[Spot], info: DatasetInfo) -> PathCollection:
     """Spots as points coloured by their mean; all-ambiguous ones crossed in red.
 
     Returns the scatter, for the colorbar.
@@ -350,9 +345,9 @@ def _draw_spots(ax: Axes, spots: list[Spot], info: dict[str, Any]) -> PathCollec
     return points
 
 
-def _spot_size(ax: Axes, spots: list[Spot], info: dict[str, Any]) -> float:
+def _spot_size(ax: Axes, spots: list[Spot], info: DatasetInfo) -> float:
     """Scatter area (pt²) so neighbouring grid spots nearly touch on the map, within limits."""
-    grid = float((info.get("sampling") or {}).get("grid") or 0.0)
+    grid = float((info.sampling or {}).get("grid") or 0.0)
     if grid <= 0:  # random poses: no spacing to match, so shrink with the count instead
         return float(np.clip(4000 / max(len(spots), 1), 6, 40))
     if ax.get_autoscale_on():  # no field drawn: the map will span the spots themselves

@@ -170,18 +170,66 @@ def write_info(folder: Path, info: dict[str, Any]) -> None:
     os.replace(tmp, folder / INFO)
 
 
+# How the robot stood in renders of datasets that do not say: they came before "attitude" was
+# recorded, and were all rendered as the scene file places the robot.
+UNRECORDED_ATTITUDE = "placed"
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    """dataset.json of a complete dataset, read once: the fields the code uses, typed, with
+    the defaults of files written before they existed; `raw` is the whole file.
+
+    scene_path: the scene folder it was rendered from; scene_hash: that scene's content hash;
+    size: (width, height) px of the stored images; camera: intrinsics at that size;
+    attitude: "rest" or "placed" (`scenes.World`); supersample: samples per pixel along each
+    axis; sampling: the sampling spec (`estimator.data.sampling.spec_of` reads it);
+    keep_ambiguous: whether training keeps images without a decodable marker.
+    """
+
+    raw: dict[str, Any]
+    scene_path: str
+    scene_hash: str
+    size: tuple[int, int]
+    camera: dict[str, Any] | None
+    attitude: str
+    supersample: int
+    sampling: dict[str, Any] | None
+    keep_ambiguous: bool
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any], path: Path) -> DatasetInfo:
+        """Read `raw` (the contents of `path`); DatasetError names the file and the field."""
+        field = "scene"
+        try:
+            scene = raw["scene"]
+            scene_path, scene_hash = str(scene["path"]), str(scene["content_hash"])
+            field = "image"
+            size = (int(raw["image"]["width"]), int(raw["image"]["height"]))
+            field = "supersample"
+            supersample = check_supersample(raw.get("supersample", 1))
+        except (KeyError, TypeError) as e:
+            raise DatasetError(f'{path}: "{field}" is missing or malformed ({e!r})') from e
+        except ValueError as e:
+            raise DatasetError(f'{path}: "{field}": {e}') from e
+        return cls(raw=raw, scene_path=scene_path, scene_hash=scene_hash, size=size,
+                   camera=raw.get("camera"), attitude=str(raw.get("attitude", UNRECORDED_ATTITUDE)),
+                   supersample=supersample, sampling=raw.get("sampling"),
+                   keep_ambiguous=bool(raw.get("keep_ambiguous", False)))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Dataset:
     """A collected dataset: its directory, description and rows."""
 
     folder: Path
-    info: dict[str, Any]
+    info: DatasetInfo
     rows: tuple[Row, ...]
 
     def training_rows(self, keep_ambiguous: bool | None = None) -> tuple[Row, ...]:
         """The default training set: rows with a decodable marker, unless the dataset (or
         `keep_ambiguous`) says to keep the ambiguous ones."""
-        keep = self.info.get("keep_ambiguous", False) if keep_ambiguous is None else keep_ambiguous
+        keep = self.info.keep_ambiguous if keep_ambiguous is None else keep_ambiguous
         return self.rows if keep else tuple(r for r in self.rows if not r.ambiguous)
 
 
@@ -193,12 +241,9 @@ def open_dataset(folder: str | Path) -> Dataset:
         raise DatasetError(f"{folder}: no {INFO}; not a dataset directory")
     if info.get("status") != "complete":
         raise DatasetError(f"{folder}: collection is not complete; rerun the collect command")
-    try:  # renders for a model or baseline learnt from it are made with it
-        check_supersample(info.get("supersample", 1))
-    except ValueError as e:
-        raise DatasetError(f'{folder / INFO}: "supersample": {e}') from e
+    described = DatasetInfo.from_json(info, folder / INFO)
     rows = read_manifest(folder)
     missing = [r.file for r in rows if not (folder / r.file).is_file()]
     if missing:
         raise DatasetError(f"{folder}: {len(missing)} images listed but missing, e.g. {missing[0]}")
-    return Dataset(folder=folder, info=info, rows=tuple(rows))
+    return Dataset(folder=folder, info=described, rows=tuple(rows))

@@ -18,19 +18,19 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
     file system allows, copied otherwise. The result equals the unsharded collection.
     """
     parts = [open_dataset(p) for p in shards]
-    first = parts[0].info
+    first = parts[0].info.raw
     n = (first["sampling"].get("shard") or [None, None])[1]
     if n is None:
         raise DatasetError(f"{parts[0].folder}: not a shard (collected without --shard)")
     ks = []
     for part in parts:
-        shard = part.info["sampling"].get("shard")
+        shard = part.info.raw["sampling"].get("shard")
         for key in ("image", "renderer", "attitude", "supersample", "keep_ambiguous"):
-            if identity(part.info, key) != identity(first, key):  # absent: the old default
+            if identity(part.info.raw, key) != identity(first, key):  # absent: the old default
                 raise DatasetError(f"{part.folder}: {key} differs from {parts[0].folder}'s")
-        if part.info["scene"]["content_hash"] != first["scene"]["content_hash"]:
+        if part.info.scene_hash != parts[0].info.scene_hash:
             raise DatasetError(f"{part.folder}: scene differs from {parts[0].folder}'s")
-        spec = {k: v for k, v in part.info["sampling"].items() if k != "shard"}
+        spec = {k: v for k, v in part.info.raw["sampling"].items() if k != "shard"}
         if spec != {k: v for k, v in first["sampling"].items() if k != "shard"}:
             raise DatasetError(f"{part.folder}: sampling differs from {parts[0].folder}'s")
         if not shard or shard[1] != n:
@@ -61,7 +61,7 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
     write_manifest(folder, rows)
     info = dict(first)
     info["sampling"] = {**first["sampling"], "shard": None}
-    info["poses"] = sum(p.info["poses"] for p in parts)
+    info["poses"] = sum(p.info.raw["poses"] for p in parts)
     info["counts"] = {
         "images": len(rows),
         "ambiguous": sum(r.ambiguous for r in rows),

@@ -109,10 +109,10 @@ def compare(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ds = open_dataset(dataset)
-    scene = scenes.load(ds.info["scene"]["path"])
-    attitude = ds.info.get("attitude", "placed")
-    supersample = ds.info.get("supersample", 1)  # the renders' samples per pixel
-    size = (int(ds.info["image"]["width"]), int(ds.info["image"]["height"]))
+    scene = scenes.load(ds.info.scene_path)
+    attitude = ds.info.attitude
+    supersample = ds.info.supersample  # the renders' samples per pixel
+    size = ds.info.size
     rows = ds.training_rows(None)
     files = [r.file for r in rows]
     poses = np.array([(r.x, r.y, r.theta) for r in rows])
@@ -164,7 +164,7 @@ def compare(
         b.info["metrics"] = {"mean": _medians(poses[tests[0]], first[m.name])}
         b.info["dataset"] = {"path": str(ds.folder.resolve()),
                              "manifest_sha256": file_sha256(ds.folder / MANIFEST),
-                             "sampling": ds.info.get("sampling")}  # fmt: skip
+                             "sampling": ds.info.sampling}  # fmt: skip
         folder = save_baseline(out / b.method, b)
         test_files = [files[i] for i in tests[0]]
         (folder / SPLIT).write_text(json.dumps({"test": test_files}) + "\n")
