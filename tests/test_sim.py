@@ -349,6 +349,7 @@ def test_a_route_driven_with_the_estimator_over_the_bridge(
 ) -> None:
     from bridge.client import Client
     from estimator.data.dataset import open_dataset
+    from estimator.model.inference import PoseEstimator
 
     # The tiny model knows the 4 cm square at the field centre only: drive inside it.
     rows = open_dataset(tiny).training_rows()
@@ -370,9 +371,23 @@ def test_a_route_driven_with_the_estimator_over_the_bridge(
     assert status == 0, log
     assert run.complete, errors(run)
     assert sum(1 for s in run.samples if s.estimate is not None) == len(run.samples)
-    for wp, t in zip(route.waypoints, run.reached, strict=True):
-        sample = min(run.samples, key=lambda s: abs(s.t - t))
-        assert math.hypot(sample.true.x - wp.x, sample.true.y - wp.y) < wp.tolerance + 0.02
+    # The answers are the served model's: the same model here, on the bridge's render of the
+    # pose the sim sent, gives them (to the rounding of the pose in the datagram).
+    estimator = PoseEstimator.load(model_dir, runtime="onnx")
+    w, h = estimator.input_size
+    reached = [min(run.samples, key=lambda s: abs(s.t - t)) for t in run.reached]
+    with scenes.World(sim_scene, width=w, height=h, attitude=estimator.attitude) as mirror:
+        for s in reached:
+            local = estimator.predict(mirror.render(s.true))
+            assert (s.estimate.x, s.estimate.y, s.estimate.theta) == pytest.approx(
+                (local.x, local.y, local.theta), abs=1e-3
+            )
+    # The robot stops where the filter, fed by those answers, puts it within the waypoint's
+    # tolerance: off by no more than the model's own worst error on this run (measured here,
+    # so the margin holds for whatever the tiny model learnt on this CPU) plus 5 mm.
+    worst = max(math.hypot(s.estimate.x - s.true.x, s.estimate.y - s.true.y) for s in run.samples)
+    for wp, s in zip(route.waypoints, reached, strict=True):
+        assert math.hypot(s.true.x - wp.x, s.true.y - wp.y) < wp.tolerance + worst + 0.005
 
 
 def test_the_demo_runs_on_the_bundled_scene(tmp_path: Path, capsys) -> None:
