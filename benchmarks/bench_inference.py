@@ -36,7 +36,7 @@ from estimator.data.dataset import DEFAULT_SIZE
 from estimator.model.backbones import feature_shape
 from estimator.model.export import ONNX_FILE
 from estimator.model.inference import PoseEstimator, time_inference
-from estimator.model.modeldir import LoadedModel, build_model, network_info
+from estimator.model.modeldir import LoadedModel, ModelInfo, build_model, network_info
 from estimator.model.network import frozen
 from estimator.training.train import PRESET_CONFIGS
 
@@ -110,7 +110,9 @@ def main() -> None:
         torch.manual_seed(0)
         net, (w, h) = _net(preset)
         model = frozen(build_model(net))
-        est = PoseEstimator(LoadedModel(Path("."), model, {"network": net}))
+        est = PoseEstimator(
+            LoadedModel(Path("."), model, ModelInfo.from_dict({"network": net}, Path(".")))
+        )
         images = [rng.integers(0, 256, (h, w, 3), dtype=np.uint8) for _ in range(5)]
         t = time_inference(est, images, repeats=max(1, args.repeats // 5))
         size = _size_mb(model)

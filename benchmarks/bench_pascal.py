@@ -77,7 +77,7 @@ def main() -> None:
         ) as host:  # fmt: skip
             pascal = run_script(sim, host, seconds=120, route=route, bridge_port=port)
         speed["pascal route script, bridge every period"] = pascal.periods / pascal.wall_s
-        noise = noise_for_model(read_info(args.model).get("metrics", {}))
+        noise = noise_for_model(read_info(args.model).metrics)
         client = Client(f"udp://127.0.0.1:{port}", timeout=5.0)
         try:
             with Sim(scene, image_size=(64, 48)) as sim:

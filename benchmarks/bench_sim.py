@@ -152,7 +152,7 @@ def main() -> None:
     size = estimator.input_size
     if args.attitude:
         print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}")
-        _attitude(scene, estimator, noise_for_model(estimator.info.get("metrics", {})))
+        _attitude(scene, estimator, noise_for_model(estimator.metrics))
         return
     print(f"{datetime.date.today()}, {platform.machine()}, model {args.model}"
           f"{' fused with the markers' * args.fuse_markers}, estimate noise "
@@ -173,7 +173,7 @@ def main() -> None:
         print(f"| {name} | {rtf:.2f} |")
     print("\n| route | reached | pose from | position error mean / p95 / max [mm] | "
           "heading error mean / p95 / max [°] |\n|---|--:|---|--:|--:|")  # fmt: skip
-    noise = noise_for_model(estimator.info.get("metrics", {}))
+    noise = noise_for_model(estimator.metrics)
     noise = replace(noise, estimate_xy=noise.estimate_xy * args.noise_scale,
                     estimate_theta=noise.estimate_theta * args.noise_scale,
                     relocalize=args.relocalize)  # fmt: skip

@@ -10,18 +10,18 @@ datasets unless --names says otherwise.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 
 from estimator.evaluation.report import extras_table, table2
 from estimator.metrics import ComponentMetrics, PoseMetrics, summarize
+from estimator.model.modeldir import read_info
 
 
-def _runs(info: dict) -> list[PoseMetrics]:
+def _runs(metrics: dict) -> list[PoseMetrics]:
     runs = []
-    for r in info["metrics"]["runs"]:
+    for r in metrics["runs"]:
         parts = {c: ComponentMetrics(**{k: _f(v) for k, v in r[c].items()}) for c in "xy"}
         theta = ComponentMetrics(**{k: _f(v) for k, v in r["theta"].items()})
         extra = {k: _f(v) for k, v in r.items() if k not in ("x", "y", "theta", "n")}
@@ -38,17 +38,14 @@ def main() -> None:
     ap.add_argument("models", nargs="+", type=Path)
     ap.add_argument("--names", nargs="*", default=None)
     args = ap.parse_args()
-    names = args.names or [
-        Path(json.loads((m / "model.json").read_text())["dataset"]["path"]).name
-        for m in args.models
-    ]
+    names = args.names or [Path(read_info(m).trained_on.path).name for m in args.models]
     summaries, extra = {}, {}
     for name, folder in zip(names, args.models, strict=True):
-        info = json.loads((folder / "model.json").read_text())
-        summaries[name] = summarize(_runs(info))
-        extra.setdefault("Quantity of images", {})[name] = info["dataset"]["images_used"]
+        info = read_info(folder)
+        summaries[name] = summarize(_runs(info.metrics))
+        extra.setdefault("Quantity of images", {})[name] = info.trained_on.images_used
         times: dict[str, list[float]] = {}
-        for rep in info["training"]["repetitions"]:
+        for rep in info.raw["training"]["repetitions"]:
             for m in rep["models"]:
                 times.setdefault("+".join(m["targets"]), []).append(m["seconds"])
         for target, secs in times.items():

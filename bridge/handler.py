@@ -52,7 +52,7 @@ class PoseService:
             attitude=estimator.attitude,
             supersample=estimator.supersample,
         )  # as in the training renders
-        noise = noise_for_model(estimator.info.get("metrics", {}))
+        noise = noise_for_model(estimator.metrics)
         # None where the camera robot is no differential drive: requests with odometry then
         # get an error reply
         self.filters: PoseFilters | None = None

@@ -17,6 +17,7 @@ from estimator import options
 from estimator.data.dataset import DEFAULT_SIZE
 from estimator.data.sampling import DATASET_PRESETS, DEFAULT_ROTATIONS, make_spec
 from scenes.loader import BUNDLED_SCENE
+from scenes.placement import ATTITUDES
 
 if TYPE_CHECKING:
     from estimator.evaluation.compare import RouteDriver
@@ -61,7 +62,7 @@ def add_commands(
     c.add_argument("--keep-ambiguous", action="store_true",
                    help="keep images without a decodable marker in the training set")  # fmt: skip
     c.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
-    c.add_argument("--attitude", choices=("rest", "placed"), default="rest",
+    c.add_argument("--attitude", choices=ATTITUDES, default="rest",
                    help="the robot as it rests on the floor, as SimTwo's running physics "
                    "holds it (default), or as its scene file places it")  # fmt: skip
     c.add_argument("--supersample", type=int, default=1, metavar="K",

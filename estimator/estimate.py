@@ -32,6 +32,45 @@ class Estimate:
         return Pose2D(self.x, self.y, self.theta)
 
 
+# How the robot stood in the renders of a model or dataset that does not say: those came
+# before the attitude was recorded, and were all rendered as the scene file places the robot.
+UNRECORDED_ATTITUDE = "placed"
+
+
+@dataclass(frozen=True)
+class TrainedOn:
+    """What an estimator learnt from: the ``dataset`` section of model.json (and of a marker
+    baseline's description), read once with the defaults of files written before a field
+    existed. Renders made for the estimator match these.
+
+    path: the dataset folder; manifest_sha256: its manifest's hash; scene_hash: the scene's
+    content hash; attitude: "rest" or "placed" (`scenes.World`); supersample: samples per pixel
+    along each axis; sampling: the dataset's sampling spec; keep_ambiguous: whether training
+    kept images without a decodable marker (None: not recorded); images_used: how many it
+    learnt from (None: not recorded).
+    """
+
+    path: str | None = None
+    manifest_sha256: str | None = None
+    scene_hash: str | None = None
+    attitude: str = UNRECORDED_ATTITUDE
+    supersample: int = 1
+    sampling: dict[str, Any] | None = None
+    keep_ambiguous: bool | None = None
+    images_used: int | None = None
+
+    @classmethod
+    def from_dict(cls, section: dict[str, Any] | None) -> TrainedOn:
+        """The section as stored (None or absent fields: their defaults)."""
+        d = section or {}
+        return cls(path=d.get("path"), manifest_sha256=d.get("manifest_sha256"),
+                   scene_hash=d.get("scene_hash"),
+                   attitude=str(d.get("attitude", UNRECORDED_ATTITUDE)),
+                   supersample=d.get("supersample", 1), sampling=d.get("sampling"),
+                   keep_ambiguous=d.get("keep_ambiguous"),
+                   images_used=d.get("images_used"))  # fmt: skip
+
+
 class Estimator(Protocol):
     """A pose estimator as the bridge, the sim and the evaluation use it: the CNN's
     (`estimator.model.inference.PoseEstimator`), a marker baseline
@@ -40,12 +79,13 @@ class Estimator(Protocol):
 
     Images are RGB uint8 (H, W, 3), row 0 at the top (`as_rgb`). Renders made for the
     estimator match its training renders: `input_size` (W, H) px, the robot standing as
-    `attitude`, `supersample` samples per pixel along each axis (`scenes.World`). `info` is
-    what its directory records (model.json or baseline.json's ``info``; ``metrics`` holds its
-    test errors).
+    `attitude`, `supersample` samples per pixel along each axis (`scenes.World`).
+    `metrics`: its test errors as a model's metrics.json holds them ({} when not measured),
+    from which the pose filter and fusion weigh its answers; `trained_on`: what it learnt from.
     """
 
-    info: dict[str, Any]
+    metrics: dict[str, Any]
+    trained_on: TrainedOn
     input_size: tuple[int, int]
     attitude: str
     supersample: int

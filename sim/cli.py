@@ -83,12 +83,12 @@ def _sim(args: argparse.Namespace) -> int:
         from estimator.tracking.ekf import noise_for_model
 
         if estimator is not None:
-            info = estimator.info
+            metrics = estimator.metrics
         elif is_baseline(args.model):
-            info = load_estimator(args.model, scene).info
+            metrics = load_estimator(args.model, scene).metrics
         else:
-            info = read_info(args.model)  # no need to load a network the bridge runs
-        noise = noise_for_model(info.get("metrics", {}))
+            metrics = read_info(args.model).metrics  # no need to load a network the bridge runs
+        noise = noise_for_model(metrics)
     supersample = 1
     if estimator is not None:
         source = local_source(estimator)

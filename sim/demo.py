@@ -53,10 +53,9 @@ def _demo(args: argparse.Namespace) -> int:
     out = args.out
     scene = scenes.load(scenes.BUNDLED_SCENE)
     estimator = PoseEstimator.load(BUNDLED_MODEL, scene.content_hash, runtime="onnx")
-    trained = estimator.info.get("dataset", {})
-    print(f"1. model: {BUNDLED_MODEL} ({estimator.info['network']['backbone']}, "
+    print(f"1. model: {BUNDLED_MODEL} ({estimator.info.network['backbone']}, "
           f"{estimator.input_size[0]}×{estimator.input_size[1]}, trained on "
-          f"{trained.get('images_used', '?')} images of the whole field)\n")  # fmt: skip
+          f"{estimator.trained_on.images_used or '?'} images of the whole field)\n")  # fmt: skip
 
     # kept: a second run reuses the images
     ss = f"-ss{estimator.supersample}" if estimator.supersample > 1 else ""
@@ -72,7 +71,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(table1(summarize([evals[0].metrics]), "off-grid poses", format="text"), "\n")
 
     route = load_route(scene_route(scene))
-    noise = noise_for_model(estimator.info.get("metrics", {}))
+    noise = noise_for_model(estimator.metrics)
     with Sim(scene, image_size=estimator.input_size, supersample=estimator.supersample) as sim:
         run = drive_route(sim, route, local_source(estimator), seconds=args.seconds,
                           noise=noise)  # fmt: skip

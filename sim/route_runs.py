@@ -25,7 +25,7 @@ def drive_for_errors(scene: scenes.Scene, route: Path, estimator: Estimator) -> 
     input size. Poses in SimTwo's world frame: m and rad."""
     plan = load_route(route)
     with Sim(scene, image_size=estimator.input_size, supersample=estimator.supersample) as sim:
-        noise = noise_for_model(estimator.info.get("metrics", {}))
+        noise = noise_for_model(estimator.metrics)
         run = drive_route(sim, plan, local_source(estimator), noise=noise)
     true = np.array([(s.true.x, s.true.y, s.true.theta) for s in run.samples])
     filtered = np.array([(s.filtered.x, s.filtered.y, s.filtered.theta) for s in run.samples])

@@ -14,6 +14,7 @@ import pytest
 import scenes
 from estimator.data.dataset import open_dataset
 from estimator.data.perturb import perturb_all, shifted_markers, standard
+from estimator.estimate import TrainedOn
 from estimator.markers.baselines import (
     BaselineError,
     analytic,
@@ -386,7 +387,8 @@ class _Cnn:
         from estimator.markers.fusion import MARKER_MAE_DEG, MARKER_MAE_M
 
         self.pose = pose
-        self.info: dict = {"metrics": _errors(MARKER_MAE_M, MARKER_MAE_DEG)}
+        self.metrics: dict = _errors(MARKER_MAE_M, MARKER_MAE_DEG)
+        self.trained_on = TrainedOn()
 
     def predict_batch(self, images) -> np.ndarray:
         return np.array([[self.pose.x, self.pose.y, self.pose.theta]] * len(images))
@@ -419,7 +421,7 @@ def test_the_fused_estimator_refines_a_cnn_with_the_markers(bundled, renders) ->
     with pytest.raises(ValueError, match="needs a CNN model, not MarkerBaseline"):
         with_markers(b, bundled)
     untested = _Cnn(near)
-    untested.info = {}
+    untested.metrics = {}
     with pytest.raises(ValueError, match="needs the model's test errors"):
         FusedEstimator(untested, b)
 
@@ -470,7 +472,7 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     files = sorted(cnn)
     assert sorted(fused) == files  # every image is answered, as by the CNN alone
     none = np.full(3, np.nan)
-    weights = fusion_weights(read_info(model)["metrics"])
+    weights = fusion_weights(read_info(model).metrics)
     want, taken = fuse_poses(np.array([cnn[f] for f in files]),
                              np.array([seen.get(f, none) for f in files]), weights)  # fmt: skip
     np.testing.assert_allclose([fused[f] for f in files], want, atol=1e-8)

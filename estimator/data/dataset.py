@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
+from estimator.estimate import UNRECORDED_ATTITUDE
 from scenes.camera import check_supersample
 
 MANIFEST = "manifest.csv"
@@ -168,11 +169,6 @@ def write_info(folder: Path, info: dict[str, Any]) -> None:
     tmp = folder / (INFO + ".tmp")
     tmp.write_text(json.dumps(info, indent=1) + "\n")
     os.replace(tmp, folder / INFO)
-
-
-# How the robot stood in renders of datasets that do not say: they came before "attitude" was
-# recorded, and were all rendered as the scene file places the robot.
-UNRECORDED_ATTITUDE = "placed"
 
 
 @dataclass(frozen=True)

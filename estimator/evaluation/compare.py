@@ -118,6 +118,7 @@ def compare(
     poses = np.array([(r.x, r.y, r.theta) for r in rows])
     log(f"{ds.folder}: {len(files)} usable images, {size[0]}×{size[1]}, robot {attitude}")
     cnns = [_load_cnn(m, scene) for m in models]
+    paper_measured = any(est.info.preset == "paper" for _, est, _ in cnns)
     # What runs fused is the CNN's graph: the markers add nothing to its size.
     fused = (
         [(f"{n} + markers", with_markers(e, scene), mb) for n, e, mb in cnns]
@@ -175,7 +176,7 @@ def compare(
         row = result_rows[m.name]
         row.ms, row.mb = _time(m.predict, timing_images), m.mb
     table_rows = [Row(n, "reported", reported=v) for n, v in REPORTED.items()]
-    if not any(_is_paper(est) for _, est, _ in cnns):
+    if not paper_measured:
         table_rows.append(Row("CNN, paper preset (VGG16)", "not measured",
                               note="needs VGG16's ImageNet weights: train --preset paper "
                               "--weights FILE, then --model"))  # fmt: skip
@@ -228,7 +229,7 @@ def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
     from estimator.model.inference import PoseEstimator
 
     est = PoseEstimator.load(model, scene.content_hash, runtime="onnx")
-    preset = est.info.get("training", {}).get("config", {}).get("preset", "default")
+    preset = est.info.preset
     name = f"CNN, {preset} preset ({Path(model).name})"
     # The size of what runs: the whole network's ONNX graph (weights.pt leaves out the
     # packaged backbone's tensors, so its size is not the model's).
@@ -236,16 +237,12 @@ def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
     return name, est, graph.stat().st_size / 1e6 if graph.is_file() else None
 
 
-def _is_paper(est) -> bool:
-    return est.info.get("training", {}).get("config", {}).get("preset") == "paper"
-
-
 def _test_parts(ds: Dataset, files: list[str], cnns, repeats: int, seed: int) -> list[np.ndarray]:
     """Test indices per split; the first is the first CNN's own when it learnt this dataset
     or another render of its poses (`scored_files`)."""
     parts = [split_indices(len(files), SPLIT_FRACTIONS, seed + r)[2] for r in range(repeats)]
     for _, est, _ in cnns[:1]:
-        held, is_test = scored_files(est.loaded.folder, est.info, ds, None)
+        held, is_test = scored_files(est.loaded.folder, est.trained_on, ds, None)
         if is_test:
             names = set(held)
             parts[0] = np.array([i for i, f in enumerate(files) if f in names])

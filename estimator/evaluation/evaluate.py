@@ -18,6 +18,7 @@ import estimator.evaluation.report as report
 from estimator.data.dataset import INFO as DATASET_INFO
 from estimator.data.dataset import MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
+from estimator.estimate import TrainedOn
 from estimator.markers.baselines import analytic, is_baseline, load_estimator, observe
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.model.features import TrunkKey, cached_features, file_sha256, trunk_features
@@ -50,7 +51,7 @@ class Evaluation:
 def trunk_key(loaded: LoadedModel) -> TrunkKey:
     """The feature-cache key of the model's frozen trunk, from model.json."""
     try:
-        k = loaded.info["trunk_key"]
+        k = loaded.info.trunk_key
         size = (int(k["input_size"][0]), int(k["input_size"][1]))
         return TrunkKey(k["backbone"], k["weights_sha256"], size, int(k["tail_blocks"]))
     except (KeyError, TypeError) as e:
@@ -72,9 +73,9 @@ def evaluate_dataset(
     if fuse_markers:  # before any work: a model fusion has no weights for is refused
         from estimator.markers.fusion import fusion_weights
 
-        weights = fusion_weights(loaded.info.get("metrics", {}))
+        weights = fusion_weights(loaded.info.metrics)
     ds = open_dataset(dataset)
-    files, held_out = scored_files(loaded.folder, loaded.info, ds, keep_ambiguous, part)
+    files, held_out = scored_files(loaded.folder, loaded.info.trained_on, ds, keep_ambiguous, part)
     if not files:
         raise DatasetError(f"{ds.folder}: no usable images to evaluate on")
     by_file = {r.file: r for r in ds.rows}
@@ -122,7 +123,7 @@ def _from_training_cache(
     """The trunk features of `files` read from the entry training cached for every image it
     could use (by the model's own ambiguity rule, in manifest order); None where that entry
     does not exist (a re-render) or lacks some of them."""
-    rule = loaded.info.get("dataset", {}).get("keep_ambiguous")
+    rule = loaded.info.trained_on.keep_ambiguous
     usable = [r.file for r in ds.training_rows(rule)]
     whole = cached_features(ds, usable, key)
     at = {f: i for i, f in enumerate(usable)}
@@ -132,7 +133,7 @@ def _from_training_cache(
 
 
 def scored_files(
-    folder: Path, info: dict, ds: Dataset, keep_ambiguous: bool | None, part: str = "test"
+    folder: Path, trained: TrainedOn, ds: Dataset, keep_ambiguous: bool | None, part: str = "test"
 ) -> tuple[list[str], bool]:
     """The images to score a model (or baseline) directory on, and whether they are a part of
     its split rather than a whole dataset.
@@ -140,20 +141,19 @@ def scored_files(
     By default its held-out test images: on its training dataset the ones its split.json
     names; on another render of that dataset's poses (another attitude, image size or
     samples per pixel, or an overlapping shard: `SamplingSpec.shares_poses`) those of them
-    usable there, as the others may show poses it learnt; else every usable image. `info`:
-    its description (model.json or baseline.json's ``info``); without a ``sampling`` spec
+    usable there, as the others may show poses it learnt; else every usable image. `trained`:
+    what it learnt from (model.json's or baseline.json's ``dataset``); without a ``sampling`` spec
     (older files) only the training dataset itself is recognised. `part` (`PARTS`) picks
     the split's validation images instead (there, or on a re-render), or its training images
     (on the training dataset only: a re-render may hold poses outside the split), to see how
     closely the model fits what it learnt; ValueError where there is no such part."""
     if part not in PARTS:
         raise ValueError(f"part {part!r}: expected one of {', '.join(PARTS)}")
-    trained = info.get("dataset", {})
-    manifest = trained.get("manifest_sha256")
+    manifest = trained.manifest_sha256
     own = manifest is not None and manifest == file_sha256(ds.folder / MANIFEST)
     if not own:
         try:
-            theirs = spec_of(trained.get("sampling"), f'{folder}: "dataset": "sampling"')
+            theirs = spec_of(trained.sampling, f'{folder}: "dataset": "sampling"')
         except ValueError as e:
             raise ModelError(str(e)) from e
         ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_INFO}: "sampling"')
@@ -173,11 +173,11 @@ def scored_files(
                              "its training part is known on its own dataset only")  # fmt: skip
         # What it trained on: the images usable by its own rule outside the held-out parts.
         held = set(test) | set(val)
-        rule = trained.get("keep_ambiguous")
+        rule = trained.keep_ambiguous
         return [r.file for r in ds.training_rows(rule) if r.file not in held], True
     # The model's own rule for ambiguous images, unless told otherwise, decides which of its
     # test (or validation) images count on another render, which may flag other ones.
-    keep = trained.get("keep_ambiguous") if keep_ambiguous is None else keep_ambiguous
+    keep = trained.keep_ambiguous if keep_ambiguous is None else keep_ambiguous
     if own:
         return (test if part == "test" else val), True
     names = set(test if part == "test" else val)
@@ -211,7 +211,7 @@ def evaluate_baseline(
     compare` writes them), else every usable image.
     Metrics are over the images it gives a pose for; returns them and that share."""
     ds = open_dataset(dataset)
-    files, held_out = scored_files(Path(folder), b.info, ds, keep_ambiguous)
+    files, held_out = scored_files(Path(folder), b.trained_on, ds, keep_ambiguous)
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     size = ds.info.size

@@ -16,8 +16,10 @@ from estimator.metrics import summarize
 from estimator.model.features import file_sha256, load_image
 from estimator.model.inference import PoseEstimator, time_inference
 from estimator.model.modeldir import (
+    INFO,
     WEIGHTS,
     LoadedModel,
+    ModelInfo,
     network_info,
     save_model,
     write_info,
@@ -76,7 +78,7 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     save_model(out, model, info)
     rep = result.repetitions[0]
     write_split(out, [result.files[i] for i in rep.test], [result.files[i] for i in rep.val])
-    estimator = PoseEstimator(LoadedModel(out, model, info))
+    estimator = PoseEstimator(LoadedModel(out, model, ModelInfo.from_dict(info, out / INFO)))
     images = [load_image(ds.folder / result.files[i]) for i in rep.test[:TIMED_IMAGES]]
     timing = time_inference(estimator, images)
     size_mb = (out / WEIGHTS).stat().st_size / 1e6

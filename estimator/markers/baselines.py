@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from estimator.data.dataset import DEFAULT_SIZE
-from estimator.estimate import Estimate, Estimator, as_rgb
+from estimator.estimate import Estimate, Estimator, TrainedOn, as_rgb
 from estimator.markers.forest import fit_forest, forest_poses, marker_features
 from estimator.markers.marker_map import learn_map
 from estimator.markers.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
@@ -81,6 +81,17 @@ class MarkerBaseline:
             forest.set_params(n_jobs=1)  # one image at a time: threads cost more than they give
         self._detector = precise_aruco_detector()
         self._k: dict[tuple[int, int], np.ndarray] = {}
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """Its test errors, as a model's metrics.json holds them ({} when not measured)."""
+        return self.info.get("metrics", {})
+
+    @property
+    def trained_on(self) -> TrainedOn:
+        """The dataset it learnt from (defaults when it learnt from none: the analytic
+        method)."""
+        return TrainedOn.from_dict(self.info.get("dataset"))
 
     @property
     def name(self) -> str:

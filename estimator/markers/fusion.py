@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -102,10 +101,10 @@ class FusedEstimator:
         if markers.attitude != cnn.attitude:
             raise ValueError(f"the markers' camera stands as {markers.attitude!r}, the model's "
                              f"renders as {cnn.attitude!r}")  # fmt: skip
-        self.weights = fusion_weights(cnn.info.get("metrics", {}))
+        self.weights = fusion_weights(cnn.metrics)
         self.cnn, self.markers = cnn, markers
         self.gate_m, self.gate_deg = gate_m, gate_deg
-        self.info: dict[str, Any] = cnn.info
+        self.metrics, self.trained_on = cnn.metrics, cnn.trained_on
         self.input_size = cnn.input_size
         self.attitude = cnn.attitude
         self.supersample = cnn.supersample

@@ -56,8 +56,8 @@ def export_onnx(model_dir: str | Path | LoadedModel, path: str | Path) -> Path:
         )
     meta = {
         "simtwo_bridge.input_size": json.dumps([w, h]),
-        "simtwo_bridge.network": json.dumps(loaded.info["network"]),
-        "simtwo_bridge.scene_hash": str(loaded.info.get("dataset", {}).get("scene_hash")),
+        "simtwo_bridge.network": json.dumps(loaded.info.network),
+        "simtwo_bridge.scene_hash": str(loaded.info.trained_on.scene_hash),
         _WEIGHTS_KEY: file_sha256(loaded.folder / WEIGHTS),
     }
     program.model.metadata_props.update(meta)

@@ -42,7 +42,9 @@ class PoseEstimator:
         self.attitude = loaded.attitude
         # Samples per pixel along each axis of the training renders (`scenes.World`): renders
         # made for this model must match.
-        self.supersample = loaded.info.get("dataset", {}).get("supersample", 1)
+        self.supersample = loaded.info.trained_on.supersample
+        self.trained_on = loaded.info.trained_on
+        self.metrics = loaded.info.metrics  # its test errors (model.json)
         self.runtime = runtime
         self._detector = aruco_detector()
         self._session = None
@@ -66,7 +68,7 @@ class PoseEstimator:
         threads: onnxruntime's intra-op threads (PyTorch's are set with torch.set_num_threads).
         """
         estimator = cls(load_model(folder), runtime, threads)
-        trained_on = estimator.info.get("dataset", {}).get("scene_hash")
+        trained_on = estimator.trained_on.scene_hash
         if scene_hash is not None and trained_on not in (None, scene_hash):
             log.warning(
                 "%s was trained on another scene (hash %s…, this one %s…): expect poor estimates",

@@ -21,6 +21,7 @@ from typing import Any
 
 import torch
 
+from estimator.estimate import TrainedOn
 from estimator.model.backbones import VGG16_NAMES, backbone_names, backbone_spec
 from estimator.model.heads import HeadSpec, TargetCoding, head_spec_from_dict
 from estimator.model.lite0 import EfficientNetLite0, load_efficientnet_lite0, packaged_lite0_path
@@ -40,25 +41,83 @@ class ModelError(ValueError):
     """A model directory that is missing, corrupt, or not one of ours."""
 
 
+@dataclass(frozen=True)
+class ModelInfo:
+    """model.json, read and checked once (`read_info`): the fields the code uses, typed, with
+    the defaults of files written before a field existed; `raw` is the whole file.
+
+    network: the architecture (`network_info`, what `build_model` takes); input_size: (width,
+    height) px of the images the network takes; trained_on: the dataset it learnt from;
+    metrics: its test errors as metrics.json holds them ({} when not recorded); trunk_key: the
+    frozen trunk its feature cache is keyed by; training_config: the configuration it was
+    trained with (None when not recorded); base: where weights.pt's missing tensors come from
+    (None: weights.pt holds them all).
+    """
+
+    raw: dict[str, Any]
+    network: dict[str, Any]
+    input_size: tuple[int, int]
+    trained_on: TrainedOn
+    metrics: dict[str, Any]
+    trunk_key: dict[str, Any]
+    training_config: dict[str, Any] | None
+    base: dict[str, Any] | None
+
+    @classmethod
+    def from_dict(cls, info: dict[str, Any], path: Path) -> ModelInfo:
+        """`info` (model.json's contents, or what is about to be written as `path`) read and
+        checked; ModelError names `path` and the field that is missing or malformed."""
+        if not isinstance(info.get("network"), dict):
+            raise ModelError(f'{path}: no "network" section')
+        for section in ("weights", "dataset", "metrics", "trunk_key"):
+            if not isinstance(info.get(section, {}), dict):
+                raise ModelError(f'{path}: "{section}" is not an object')
+        size = info["network"].get("input_size")
+        if not (
+            isinstance(size, list)
+            and len(size) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
+        ):
+            raise ModelError(f'{path}: "network": "input_size" must be [width, height] in pixels')
+        base = info.get("weights", {}).get("base")
+        if base is not None and not isinstance(base, dict):
+            raise ModelError(f'{path}: "weights": "base" is not an object')
+        try:  # renders for the model are made with it (`PoseEstimator.supersample`)
+            check_supersample(info.get("dataset", {}).get("supersample", 1))
+        except ValueError as e:
+            raise ModelError(f'{path}: "dataset": "supersample": {e}') from e
+        training = info.get("training")
+        config = training.get("config") if isinstance(training, dict) else None
+        return cls(raw=info, network=info["network"], input_size=(size[0], size[1]),
+                   trained_on=TrainedOn.from_dict(info.get("dataset")),
+                   metrics=info.get("metrics", {}), trunk_key=info.get("trunk_key", {}),
+                   training_config=config if isinstance(config, dict) else None,
+                   base=base)  # fmt: skip
+
+    @property
+    def preset(self) -> str:
+        """The training preset it was made with ("default" when not recorded)."""
+        return str((self.training_config or {}).get("preset", "default"))
+
+
 @dataclass
 class LoadedModel:
     """A model read from its directory: the network in eval mode and its description."""
 
     folder: Path
     model: PoseModel
-    info: dict[str, Any]
+    info: ModelInfo
 
     @property
     def input_size(self) -> tuple[int, int]:
         """(width, height) px of the images the network takes."""
-        w, h = self.info["network"]["input_size"]
-        return int(w), int(h)
+        return self.info.input_size
 
     @property
     def attitude(self) -> str:
         """How the robot stood in the training renders ("rest" or "placed", `scenes.World`):
         renders and marker poses made for this model must match."""
-        return str(self.info.get("dataset", {}).get("attitude", "placed"))
+        return self.info.trained_on.attitude
 
 
 def network_info(
@@ -162,32 +221,15 @@ def write_info(folder: Path, info: dict[str, Any]) -> None:
     os.replace(tmp, folder / INFO)
 
 
-def read_info(folder: str | Path) -> dict[str, Any]:
-    """model.json, checked to be a simtwo-bridge model description."""
+def read_info(folder: str | Path) -> ModelInfo:
+    """model.json, checked to be a simtwo-bridge model description; ModelError names the file
+    and the field that is missing or malformed."""
     path = Path(folder) / INFO
     if not Path(folder).is_dir():
         raise ModelError(f"{folder}: no such model directory")
-    info = read_description(path, KIND, FORMAT_VERSION, ModelError, "model directory")
-    if not isinstance(info.get("network"), dict):
-        raise ModelError(f'{path}: no "network" section')
-    for section in ("weights", "dataset"):
-        if not isinstance(info.get(section, {}), dict):
-            raise ModelError(f'{path}: "{section}" is not an object')
-    size = info["network"].get("input_size")
-    if not (
-        isinstance(size, list)
-        and len(size) == 2
-        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
-    ):
-        raise ModelError(f'{path}: "network": "input_size" must be [width, height] in pixels')
-    base = info.get("weights", {}).get("base")
-    if base is not None and not isinstance(base, dict):
-        raise ModelError(f'{path}: "weights": "base" is not an object')
-    try:  # renders for the model are made with it (`PoseEstimator.supersample`)
-        check_supersample(info.get("dataset", {}).get("supersample", 1))
-    except ValueError as e:
-        raise ModelError(f'{path}: "dataset": "supersample": {e}') from e
-    return info
+    return ModelInfo.from_dict(
+        read_description(path, KIND, FORMAT_VERSION, ModelError, "model directory"), path
+    )
 
 
 def write_split(folder: Path, test: list[str], validation: list[str]) -> None:
@@ -234,16 +276,16 @@ def load_model(folder: str | Path) -> LoadedModel:
     folder = Path(folder)
     info = read_info(folder)
     try:
-        model = build_model(info["network"])
+        model = build_model(info.network)
     except (KeyError, TypeError, ValueError) as e:
         raise ModelError(f'{folder / INFO}: bad "network" section: {e!r}') from e
     path = folder / WEIGHTS
     if not path.is_file():
         raise ModelError(f"{path}: missing")
     state = read_state_dict(path, error=ModelError)
-    base = info.get("weights", {}).get("base")
+    base = info.base
     if base is not None:
-        reference = _base_state(info["network"])
+        reference = _base_state(info.network)
         if reference is None or reference[1] != base.get("sha256"):
             raise ModelError(
                 f"{path}: holds only what training changed; the rest comes from {base.get('file')} "

@@ -38,7 +38,7 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
     of the same kind (`heads.widens`) may be asked for."""
     info = read_info(model_dir)
     try:
-        base = config_from_dict({**info["training"]["config"], "init": None})
+        base = config_from_dict({**info.training_config, "init": None})
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{Path(model_dir) / MODEL_INFO}: no usable training configuration "
                          f"to start from ({e!r})") from e  # fmt: skip
@@ -68,7 +68,7 @@ def warm_heads(
     it adds skip, the tail reaches back to the stride-16 map the same way and the heads gain
     its columns at zero (`heads.with_skip`)."""
     loaded = load_model(config.init)
-    theirs = loaded.info.get("trunk_key", {})
+    theirs = loaded.info.trunk_key
     k = int(theirs.get("tail_blocks", -1)) if isinstance(theirs, dict) else -1
     if k < 0 or k > config.cut_blocks or theirs != replace(key, tail_blocks=k).to_dict():
         raise ValueError(f"{config.init}: its frozen backbone ({theirs}) is not this run's "
@@ -79,7 +79,7 @@ def warm_heads(
             m.p = config.head.dropout
     if config.cut_blocks > k:
         heads.tail = heads.tail.deepened(copy.deepcopy(backbone), config.cut_blocks)
-    theirs_head = head_spec_from_dict(loaded.info["network"]["head"])
+    theirs_head = head_spec_from_dict(loaded.info.network["head"])
     if widens(theirs_head, config.head):
         heads.widen(theirs_head, config.head)
     if config.head.skip and not theirs_head.skip:
@@ -100,7 +100,7 @@ def held_out(
     File names stand for grid indices, so they name the same poses only in datasets of the
     same grid (a re-render at another attitude, say, or a shard; `shares_poses`); on
     another grid they do not, and the splits are random."""
-    theirs = spec_of(read_info(model_dir).get("dataset", {}).get("sampling"),
+    theirs = spec_of(read_info(model_dir).trained_on.sampling,
                      f'{Path(model_dir) / MODEL_INFO}: "dataset": "sampling"')  # fmt: skip
     ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_INFO}: "sampling"')
     if theirs is not None and not (ours is not None and theirs.shares_poses(ours)):
