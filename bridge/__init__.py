@@ -1,6 +1,8 @@
-"""The bridge: the command line, wire protocols and the servers that answer pose queries.
+"""The bridge: the pose server that answers pose queries over UDP (SimTwo's scripts) and
+ZeroMQ, its wire protocols, the ``serve`` command and the Python client.
 
 `bridge.Client` asks a running ``simtwo-bridge serve`` for estimates over UDP or ZeroMQ.
+May import scenes and estimator; never sim or pascal.
 """
 
 

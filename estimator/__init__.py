@@ -1,6 +1,17 @@
-"""The CNN pose estimator: datasets (collection, format), training, evaluation, inference."""
+"""The pose estimator, in the stages a pose goes through: datasets (`data`), the network
+(`model`), the marker methods (`markers`), training (`training`), evaluation and reports
+(`evaluation`), and the pose filter (`tracking`); the root modules hold what they all use
+(the estimate and the estimators' interface, the metrics, the option names). May import
+scenes; never bridge, sim or pascal."""
 
-from estimator.data.dataset import DEFAULT_SIZE, Dataset, DatasetError, Row, open_dataset
+from estimator.data.dataset import (
+    DEFAULT_SIZE,
+    Dataset,
+    DatasetError,
+    DatasetInfo,
+    Row,
+    open_dataset,
+)
 from estimator.data.freespace import FREE_SPACE_RULE, FreeSpace, free_space
 from estimator.data.sampling import DATASET_PRESETS, PoseJob, SamplingSpec, make_spec, poses
 
@@ -19,10 +30,10 @@ def __getattr__(name: str):
         from estimator.data.shards import merge
 
         return merge
-    if name == "Estimate":
-        from estimator.estimate import Estimate
+    if name in ("Estimate", "Estimator", "TrainedOn"):
+        import estimator.estimate as estimate
 
-        return Estimate
+        return getattr(estimate, name)
     # These need PyTorch.
     if name == "PoseEstimator":
         import estimator.model.inference as inference
@@ -46,13 +57,16 @@ __all__ = [
     "AmbiguityJudge",
     "Dataset",
     "DatasetError",
+    "DatasetInfo",
     "Estimate",
+    "Estimator",
     "FreeSpace",
     "PoseEstimator",
     "PoseJob",
     "Row",
     "SamplingSpec",
     "TrainConfig",
+    "TrainedOn",
     "collect",
     "evaluate",
     "free_space",

@@ -1,4 +1,5 @@
-"""SimTwo scenes: XML → scene model → PyBullet world → robot camera images."""
+"""SimTwo scenes: XML → scene model → PyBullet world → robot camera images. Imports no other
+package of this project."""
 
 from scenes.camera import CameraModel
 from scenes.errors import SceneError, SceneWarning
