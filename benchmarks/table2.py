@@ -51,7 +51,7 @@ def main() -> None:
         for target, secs in times.items():
             sd = float(np.std(secs, ddof=1)) if len(secs) > 1 else 0.0
             extra.setdefault(f"Training time ({target}) [s]", {})[name] = (float(np.mean(secs)), sd)
-        inf = info.get("inference", {})
+        inf = info.raw.get("inference", {})
         extra.setdefault("Inference, network [ms]", {})[name] = inf.get("network_ms")
         extra.setdefault("Inference, with preprocessing [ms]", {})[name] = inf.get("pose_ms")
         extra.setdefault("Model size [MB]", {})[name] = inf.get("model_mb")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from bridge.endpoints import DEFAULT_HOST, DEFAULT_UDP_PORT, DEFAULT_ZMQ_PORT, Endpoints
 from estimator.options import RUNTIMES
+from scenes.camera import RENDERERS
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -72,7 +73,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--threads", type=int, default=None,
                    help="threads of the network (default: as many as the runtime picks, one "
                    "per core)")  # fmt: skip
-    s.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    s.add_argument("--renderer", choices=RENDERERS, default="tiny")
     s.set_defaults(func=_serve)
 
 

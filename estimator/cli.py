@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 from estimator import options
 from estimator.data.dataset import DEFAULT_SIZE
 from estimator.data.sampling import DATASET_PRESETS, DEFAULT_ROTATIONS, make_spec
+from scenes.camera import RENDERERS
 from scenes.loader import BUNDLED_SCENE
 from scenes.placement import ATTITUDES
 
@@ -25,9 +26,9 @@ if TYPE_CHECKING:
 
 
 def add_commands(
-    sub: argparse._SubParsersAction, *, drive_route: RouteDriver | None = None
+    sub: argparse._SubParsersAction, *, route_driver: RouteDriver | None = None
 ) -> None:
-    """Register the estimator's commands on the main parser's subcommands. `drive_route`
+    """Register the estimator's commands on the main parser's subcommands. `route_driver`
     drives ``compare --route`` in a sim (the estimator has none of its own)."""
     c = sub.add_parser(
         "collect",
@@ -61,7 +62,7 @@ def add_commands(
                    help="render processes (default: the CPUs this process may use)")  # fmt: skip
     c.add_argument("--keep-ambiguous", action="store_true",
                    help="keep images without a decodable marker in the training set")  # fmt: skip
-    c.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    c.add_argument("--renderer", choices=RENDERERS, default="tiny")
     c.add_argument("--attitude", choices=ATTITUDES, default="rest",
                    help="the robot as it rests on the floor, as SimTwo's running physics "
                    "holds it (default), or as its scene file places it")  # fmt: skip
@@ -80,10 +81,10 @@ def add_commands(
     show.add_argument("--samples", type=int, default=24, help="images on the sheet (default 24)")
     show.add_argument("--seed", type=int, default=0, help="which images (default 0)")
     show.set_defaults(func=_show)
-    _add_model_commands(sub, drive_route)
+    _add_model_commands(sub, route_driver)
 
 
-def _add_model_commands(sub: argparse._SubParsersAction, drive_route: RouteDriver | None) -> None:
+def _add_model_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | None) -> None:
     t = sub.add_parser(
         "train",
         help="train the pose CNN on a dataset with the paper's protocol",
@@ -208,7 +209,7 @@ def _add_model_commands(sub: argparse._SubParsersAction, drive_route: RouteDrive
                    help="also score each --model fused with the analytic marker method, as "
                    "serve --fuse-markers answers")  # fmt: skip
     c.add_argument("--quiet", action="store_true", help="no progress bars")
-    c.set_defaults(func=_compare, drive_route=drive_route)
+    c.set_defaults(func=_compare, route_driver=route_driver)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -331,7 +332,7 @@ def _predict(args: argparse.Namespace) -> int:
     import json
     import math
 
-    from estimator.model.features import load_image
+    from estimator.data.images import load_image
     from estimator.model.inference import PoseEstimator
 
     estimator = PoseEstimator.load(args.model)
@@ -362,7 +363,7 @@ def _compare(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")
     compare(args.dataset, args.heldout, args.model, args.out, repeats=args.repeats,
-            seed=args.seed, trees=args.trees, route=args.route, drive_route=args.drive_route,
+            seed=args.seed, trees=args.trees, route=args.route, route_driver=args.route_driver,
             robust_images=args.robust_images, fuse_markers=args.fuse_markers,
             progress=not args.quiet)  # fmt: skip
     text = (args.out / "comparison.md").read_text()

@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_scene_commands(sub)
-    add_estimator_commands(sub, drive_route=_drive_route)
+    add_estimator_commands(sub, route_driver=_drive_route)
     add_serve_commands(sub)
     add_sim_commands(sub)
     add_demo_commands(sub)

@@ -24,15 +24,17 @@ from helpers import SIZE, collect_square
 
 import scenes
 from estimator.data.dataset import open_dataset
+from estimator.data.images import load_image
 from estimator.evaluation.evaluate import evaluate, trunk_key
 from estimator.evaluation.results import _dataset_info, save_training
+from estimator.files import file_sha256
 from estimator.model.backbones import (
     _REGISTRY,
     VGG16Features,
     backbone_spec,
     load_efficientnet_lite0,
 )
-from estimator.model.features import TrunkKey, file_sha256, load_image, trunk_features
+from estimator.model.features import TrunkKey, trunk_features
 from estimator.model.heads import (
     HeadSpec,
     SkipHead,

@@ -9,7 +9,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Each package may import those of lower rank only (docs/architecture in README.md).
+# Each package may import those of lower rank only (README.md, "Layout").
 PACKAGES = {"scenes": 0, "estimator": 1, "bridge": 2, "sim": 3, "pascal": 4, "simtwo_bridge": 5}
 
 # The estimator's parts in the order a pose goes through them; its root modules (the estimate,

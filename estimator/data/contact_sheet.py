@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -27,6 +26,7 @@ from matplotlib.patches import Patch, Polygon, Rectangle
 import scenes
 from estimator.data.dataset import Dataset, DatasetError, DatasetInfo, Row, open_dataset
 from estimator.data.freespace import FreeSpace, free_space
+from estimator.data.images import load_image
 
 _DPI = 100
 _CELL_IN = (1.9, 1.75)  # inches per sample image, its two-line title included
@@ -166,14 +166,6 @@ def _headline(data: Dataset) -> str:
     )
 
 
-def _read_rgb(path: Path) -> np.ndarray:
-    """An image file as an RGB array; DatasetError when it does not decode."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise DatasetError(f"{path}: not a readable image")
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
 def _draw_samples(sub: SubFigure, folder: Path, rows: list[Row], cols: int, grid_rows: int) -> None:
     """The grid of sample images, each titled with its label; ambiguous ones framed red."""
     axes = sub.subplots(grid_rows, cols, squeeze=False)
@@ -181,7 +173,7 @@ def _draw_samples(sub: SubFigure, folder: Path, rows: list[Row], cols: int, grid
         ax.set_axis_off()
     for ax, row in zip(axes.flat, rows, strict=False):
         ax.set_axis_on()
-        ax.imshow(_read_rgb(folder / row.file), interpolation="nearest")
+        ax.imshow(load_image(folder / row.file), interpolation="nearest")
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(row_label(row), fontsize=8)

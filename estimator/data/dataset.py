@@ -17,6 +17,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
 from estimator.estimate import UNRECORDED_ATTITUDE
+from estimator.files import replacing, write_json
 from scenes.camera import check_supersample
 
 MANIFEST = "manifest.csv"
@@ -117,14 +118,12 @@ def read_manifest(folder: Path, *, tolerate_torn_end: bool = False) -> list[Row]
 
 def write_manifest(folder: Path, rows: list[Row]) -> None:
     """Write the manifest atomically (a temporary file renamed over the old one)."""
-    tmp = folder / (MANIFEST + ".tmp")
-    with tmp.open("w", newline="") as f:
+    with replacing(folder / MANIFEST) as tmp, tmp.open("w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(FIELDS)
         writer.writerows(r.to_csv() for r in rows)
         f.flush()
         os.fsync(f.fileno())
-    os.replace(tmp, folder / MANIFEST)
 
 
 class ManifestAppender:
@@ -166,9 +165,7 @@ def read_info(folder: Path) -> dict[str, Any] | None:
 
 def write_info(folder: Path, info: dict[str, Any]) -> None:
     """Write dataset.json atomically."""
-    tmp = folder / (INFO + ".tmp")
-    tmp.write_text(json.dumps(info, indent=1) + "\n")
-    os.replace(tmp, folder / INFO)
+    write_json(folder / INFO, info)
 
 
 @dataclass(frozen=True)

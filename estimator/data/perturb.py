@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from scenes.camera import SIMTWO_WIDTH
+
 # The grey of the field's parts and machines: what stands in front of a marker.
 OCCLUDER_RGB = (128, 128, 128)
 
@@ -40,7 +42,7 @@ def blur(sigma_640: float) -> Perturbation:
     the image's width: the same optical blur at any resolution)."""
 
     def apply(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        s = sigma_640 * rgb.shape[1] / 640
+        s = sigma_640 * rgb.shape[1] / SIMTWO_WIDTH
         return cv2.GaussianBlur(rgb, (0, 0), sigmaX=s, sigmaY=s)
 
     return Perturbation(f"blur σ={sigma_640:g} px @640", apply)

@@ -7,6 +7,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from estimator.data.dataset import IMAGES
 from estimator.data.freespace import FreeSpace
 from scenes.transforms import wrap_angle
 
@@ -207,7 +208,7 @@ def _grid_poses(spec: SamplingSpec, space: FreeSpace) -> list[PoseJob]:
             jobs.append(
                 PoseJob(
                     index=len(jobs),
-                    file=f"images/y{j:04d}/x{i:04d}_r{k:0{digits}d}.png",
+                    file=f"{IMAGES}/y{j:04d}/x{i:04d}_r{k:0{digits}d}.png",
                     x=float(x),
                     y=float(y),
                     theta=wrap_angle(2 * math.pi * k / spec.rotations),
@@ -234,7 +235,7 @@ def _random_poses(spec: SamplingSpec, space: FreeSpace) -> list[PoseJob]:
     return [
         PoseJob(
             index=n,
-            file=f"images/random{n // 10000:03d}/r{n:07d}.png",
+            file=f"{IMAGES}/random{n // 10000:03d}/r{n:07d}.png",
             x=float(x),
             y=float(y),
             theta=wrap_angle(float(t)),

@@ -27,6 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from estimator.data.dataset import MANIFEST, Dataset, open_dataset
+from estimator.data.images import load_image
 from estimator.data.perturb import perturb_all, shifted_markers, standard
 from estimator.evaluation.comparison_report import (
     REPORTED,
@@ -36,6 +37,7 @@ from estimator.evaluation.comparison_report import (
     row_json,
 )
 from estimator.evaluation.evaluate import scored_files
+from estimator.files import file_sha256
 from estimator.markers.baselines import (
     MarkerBaseline,
     analytic,
@@ -51,14 +53,14 @@ from estimator.metrics import (
     position_errors,
 )
 from estimator.model.export import ONNX_FILE
-from estimator.model.features import file_sha256, load_image
 from estimator.model.modeldir import SPLIT
-from estimator.training.train import split_indices
+from estimator.training.config import TrainConfig
+from estimator.training.splits import split_indices
 
 if TYPE_CHECKING:
     from estimator.estimate import Estimator
 
-SPLIT_FRACTIONS = (0.8, 0.1, 0.1)
+SPLIT_FRACTIONS = TrainConfig.split  # as `train` splits
 MARKER_ERRORS_M = (0.002, 0.005, 0.010)
 ROBUST_IMAGES = 300
 
@@ -84,7 +86,7 @@ def compare(
     seed: int = 0,
     trees: int = 100,
     route: str | Path | None = None,
-    drive_route: RouteDriver | None = None,
+    route_driver: RouteDriver | None = None,
     robust_images: int = ROBUST_IMAGES,
     fuse_markers: bool = False,
     progress: bool = True,
@@ -93,14 +95,14 @@ def compare(
     """Run the comparison and write comparison.md, comparison.json, robustness.png and the
     first split's baselines (analytic/, marker-map/, forest/) into `out`. Returns the JSON.
     `fuse_markers`: each CNN model is also scored fused with the analytic marker method
-    (`estimator.markers.fusion`), as a method of its own. `route` is driven by `drive_route`
+    (`estimator.markers.fusion`), as a method of its own. `route` is driven by `route_driver`
     (`RouteDriver`)."""
     import scenes
     from estimator.markers.fusion import with_markers
 
-    if route is not None and drive_route is None:
+    if route is not None and route_driver is None:
         raise ValueError(
-            "driving a route needs the Python sim: pass drive_route "
+            "driving a route needs the Python sim: pass route_driver "
             "(simtwo-bridge's command line passes sim.route_runs.drive_for_errors)"
         )
     if fuse_markers and not models:
@@ -182,7 +184,7 @@ def compare(
                               "--weights FILE, then --model"))  # fmt: skip
     table_rows += list(result_rows.values())
     if route is not None:
-        table_rows += _route_rows(scene, route, cnns, baselines[:1], drive_route, log)
+        table_rows += _route_rows(scene, route, cnns, baselines[:1], route_driver, log)
     common = _common(first, poses[tests[0]])
     held = {}
     for h in heldout:

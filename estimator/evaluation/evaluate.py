@@ -19,9 +19,10 @@ from estimator.data.dataset import INFO as DATASET_INFO
 from estimator.data.dataset import MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
 from estimator.estimate import TrainedOn
+from estimator.files import file_sha256
 from estimator.markers.baselines import analytic, is_baseline, load_estimator, observe
 from estimator.metrics import PoseMetrics, pose_metrics, summarize
-from estimator.model.features import TrunkKey, cached_features, file_sha256, trunk_features
+from estimator.model.features import TrunkKey, cached_features, trunk_features
 from estimator.model.modeldir import SPLIT, LoadedModel, ModelError, load_model, read_split
 from estimator.options import PARTS
 from estimator.training.train import predict_features

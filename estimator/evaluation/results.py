@@ -12,8 +12,9 @@ import torch
 
 import estimator.evaluation.report as report
 from estimator.data.dataset import MANIFEST
+from estimator.data.images import load_image
+from estimator.files import file_sha256
 from estimator.metrics import summarize
-from estimator.model.features import file_sha256, load_image
 from estimator.model.inference import PoseEstimator, time_inference
 from estimator.model.modeldir import (
     INFO,

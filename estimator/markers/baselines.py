@@ -12,9 +12,8 @@ either kind, or builds the analytic baseline of a scene by name.
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,11 +21,12 @@ import numpy as np
 from tqdm import tqdm
 
 from estimator.data.dataset import DEFAULT_SIZE
+from estimator.data.images import load_image
 from estimator.estimate import Estimate, Estimator, TrainedOn, as_rgb
+from estimator.files import file_sha256, read_description, replacing, write_json
 from estimator.markers.forest import fit_forest, forest_poses, marker_features
 from estimator.markers.marker_map import learn_map
 from estimator.markers.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
-from estimator.model.features import file_sha256, load_image
 from scenes import CameraModel, Pose2D
 from scenes.camera import check_supersample
 from scenes.markers import precise_aruco_detector
@@ -89,9 +89,11 @@ class MarkerBaseline:
 
     @property
     def trained_on(self) -> TrainedOn:
-        """The dataset it learnt from (defaults when it learnt from none: the analytic
-        method)."""
-        return TrainedOn.from_dict(self.info.get("dataset"))
+        """The dataset it learnt from (the ``dataset`` section compare writes; none for the
+        analytic method), with the scene, attitude and samples per pixel it was made for."""
+        return replace(TrainedOn.from_dict(self.info.get("dataset")),
+                       scene_hash=self.info.get("scene_hash"), attitude=self.attitude,
+                       supersample=self.supersample)  # fmt: skip
 
     @property
     def name(self) -> str:
@@ -231,20 +233,16 @@ def save_baseline(folder: str | Path, b: MarkerBaseline) -> Path:
     if b.forest is not None:
         import skops.io
 
-        tmp = folder / (FOREST + ".tmp")
-        skops.io.dump(b.forest, tmp)
-        os.replace(tmp, folder / FOREST)
+        with replacing(folder / FOREST) as tmp:
+            skops.io.dump(b.forest, tmp)
         d["forest"] = {"file": FOREST, "sha256": file_sha256(folder / FOREST), "ids": b.ids,
                        "sizes": {str(i): v for i, v in b.sizes.items()}}  # fmt: skip
-    tmp = folder / (BASELINE + ".tmp")
-    tmp.write_text(json.dumps(d, indent=1, allow_nan=False) + "\n")
-    os.replace(tmp, folder / BASELINE)
+    write_json(folder / BASELINE, d, allow_nan=False)
     return folder
 
 
 def load_baseline(folder: str | Path) -> MarkerBaseline:
     """The baseline in `folder`; BaselineError naming the file and field when it does not load."""
-    from estimator.model.modeldir import read_description
 
     path = Path(folder) / BASELINE
     d = read_description(path, KIND, FORMAT_VERSION, BaselineError, "baseline directory")

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from estimator.model.features import file_sha256
+from estimator.files import file_sha256
 from estimator.model.modeldir import WEIGHTS, LoadedModel, load_model
 
 if TYPE_CHECKING:

@@ -13,23 +13,23 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from estimator.data.dataset import MANIFEST, Dataset, DatasetError
+from estimator.data.dataset import MANIFEST, Dataset
+from estimator.data.images import load_image
+from estimator.files import file_sha256, write_json
 from estimator.model.backbones import backbone_spec, preprocess
 
 CACHE_DIR = "features"
 CACHE_FORMAT = 1
 AUGMENT_KIND = "perturb.augment v1"  # bump when `perturb.augment` changes
-BATCH = 8  # fastest per image for EfficientNet-Lite0 on 2 cores (field-notes.md)
+BATCH = 8  # fastest per image for EfficientNet-Lite0 on 2 cores (batch 64 was slower)
 
 
 @dataclass(frozen=True)
@@ -58,28 +58,6 @@ class TrunkKey:
         if self.augment is not None:  # (absent otherwise: earlier caches keep their keys)
             d["augment"] = {"kind": AUGMENT_KIND, "seed": self.augment[0], "copy": self.augment[1]}
         return d
-
-
-def file_sha256(path: Path) -> str:
-    """Content hash of a file (weights, manifests), read in 1 MiB chunks."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def load_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
-    """An RGB uint8 (H, W, 3) image from a file, resized to `size` = (width, height) if given.
-
-    Resizing uses area averaging, which is what shrinking a camera frame calls for.
-    """
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)  # None for a missing or broken file
-    if bgr is None:
-        raise DatasetError(f"{path}: not a readable image")
-    if size is not None and (bgr.shape[1], bgr.shape[0]) != tuple(size):
-        bgr = cv2.resize(bgr, tuple(size), interpolation=cv2.INTER_AREA)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def cache_key(dataset: Dataset, files: Sequence[str], key: TrunkKey) -> str:
@@ -206,6 +184,4 @@ def _read_meta(path: Path) -> dict:
 
 
 def _write_meta(path: Path, meta: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(meta, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_json(path, meta)

@@ -17,9 +17,10 @@ import numpy as np
 import torch
 
 from estimator.data.dataset import Dataset, open_dataset
+from estimator.files import file_sha256
 from estimator.metrics import PoseMetrics, pose_metrics
 from estimator.model.backbones import build_backbone
-from estimator.model.features import TrunkKey, file_sha256, trunk_features
+from estimator.model.features import TrunkKey, trunk_features
 from estimator.model.heads import TargetCoding
 from estimator.model.network import PoseHeads, Tail, Trunk, frozen
 from estimator.training.config import PRESET_CONFIGS, TrainConfig, resolve_config, weights_path
