@@ -29,7 +29,7 @@ from estimator.evaluation.report import PREDICTION_FIELDS
 from estimator.markers.fusion import GATE_DEG, GATE_M, fuse_poses, fusion_weights
 from estimator.metrics import PoseMetrics, pose_metrics
 from estimator.model.inference import BUNDLED_MODEL
-from estimator.model.modeldir import read_info
+from estimator.model.modeldir import read_model_info
 
 POSE, PRED = PREDICTION_FIELDS[1:4], PREDICTION_FIELDS[4:7]  # (x m, y m, θ rad) each
 
@@ -88,7 +88,7 @@ def main() -> None:
             ap.error(f"--weights {w[0]:g} {w[1]:g}: each expected in [0, 1]")
     cnn, markers = _read(args.cnn), _read(args.markers)
     gates = args.gate or [[20, 5], [50, 5], [100, 10], [np.inf, 180]]
-    own = fusion_weights(read_info(args.model).metrics)
+    own = fusion_weights(read_model_info(args.model).metrics)
     true = np.array([t for t, _ in cnn.values()])
     base = pose_metrics(true, np.array([p for _, p in cnn.values()]))
     print(f"{datetime.date.today()}; {len(cnn)} images, {len(markers)} answered by the markers; "

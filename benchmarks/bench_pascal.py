@@ -25,7 +25,7 @@ import scenes
 from bridge.client import Client
 from bridge.launch import start_server
 from estimator.model.inference import BUNDLED_MODEL
-from estimator.model.modeldir import read_info
+from estimator.model.modeldir import read_model_info
 from estimator.tracking.ekf import noise_for_model
 from pascal.build import compile_script
 from pascal.lockstep import Host
@@ -77,7 +77,7 @@ def main() -> None:
         ) as host:  # fmt: skip
             pascal = run_script(sim, host, seconds=120, route=route, bridge_port=port)
         speed["pascal route script, bridge every period"] = pascal.periods / pascal.wall_s
-        noise = noise_for_model(read_info(args.model).metrics)
+        noise = noise_for_model(read_model_info(args.model).metrics)
         client = Client(f"udp://127.0.0.1:{port}", timeout=5.0)
         try:
             with Sim(scene, image_size=(64, 48)) as sim:

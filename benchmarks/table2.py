@@ -16,7 +16,7 @@ import numpy as np
 
 from estimator.evaluation.report import extras_table, table2
 from estimator.metrics import ComponentMetrics, PoseMetrics, summarize
-from estimator.model.modeldir import read_info
+from estimator.model.modeldir import read_model_info
 
 
 def _runs(metrics: dict) -> list[PoseMetrics]:
@@ -38,10 +38,10 @@ def main() -> None:
     ap.add_argument("models", nargs="+", type=Path)
     ap.add_argument("--names", nargs="*", default=None)
     args = ap.parse_args()
-    names = args.names or [Path(read_info(m).trained_on.path).name for m in args.models]
+    names = args.names or [Path(read_model_info(m).trained_on.path).name for m in args.models]
     summaries, extra = {}, {}
     for name, folder in zip(names, args.models, strict=True):
-        info = read_info(folder)
+        info = read_model_info(folder)
         summaries[name] = summarize(_runs(info.metrics))
         extra.setdefault("Quantity of images", {})[name] = info.trained_on.images_used
         times: dict[str, list[float]] = {}

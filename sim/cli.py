@@ -79,15 +79,15 @@ def _sim(args: argparse.Namespace) -> int:
     elif args.fuse_markers:
         raise ValueError("--fuse-markers fuses in this process: it needs --estimator local")
     if args.model is not None:
-        from estimator.model.modeldir import read_info
+        from estimator.model.modeldir import read_model_info
         from estimator.tracking.ekf import noise_for_model
 
         if estimator is not None:
             metrics = estimator.metrics
         elif is_baseline(args.model):
             metrics = load_estimator(args.model, scene).metrics
-        else:
-            metrics = read_info(args.model).metrics  # no need to load a network the bridge runs
+        else:  # no need to load a network the bridge runs
+            metrics = read_model_info(args.model).metrics
         noise = noise_for_model(metrics)
     supersample = 1
     if estimator is not None:

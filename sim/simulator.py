@@ -19,7 +19,7 @@ from scenes.camera import SIMTWO_FRAME
 from sim.physics import Physics
 from sim.simtwo_api import SimTwoAPI
 
-Controller = Callable[[SimTwoAPI], None]
+ControlFunction = Callable[[SimTwoAPI], None]
 
 
 class Sim:
@@ -64,7 +64,7 @@ class Sim:
         """Simulated seconds."""
         return self.physics.time
 
-    def step(self, controller: Controller | None = None) -> None:
+    def step(self, controller: ControlFunction | None = None) -> None:
         """One script period: odometry, references reset, `controller(api)`, physics."""
         self.physics.update_odometry()
         self.physics.reset_references()

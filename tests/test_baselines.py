@@ -24,7 +24,7 @@ from estimator.markers.baselines import (
     save_baseline,
     train_baseline,
 )
-from estimator.markers.pnp import camera_in_world, camera_mount, robot_pose
+from estimator.markers.pnp import camera_in_world, mount_in_robot, robot_pose
 from scenes import Pose2D
 from scenes.markers import aruco_detector, decoded_ids
 from simtwo_bridge.cli import main
@@ -72,7 +72,7 @@ def learnt(marked: Path, bundled: scenes.Scene):
 
 
 def test_the_camera_mount_inverts(bundled: scenes.Scene) -> None:
-    mount = camera_mount(bundled, "rest")
+    mount = mount_in_robot(bundled, "rest")
     for p in POSES:
         back, rise, tilt = robot_pose(camera_in_world(p, mount), mount)
         assert (back.x, back.y) == pytest.approx((p.x, p.y), abs=1e-9)
@@ -141,7 +141,7 @@ def test_the_map_learner_triangulates_squares_and_drops_the_rest(bundled) -> Non
     from estimator.markers.marker_map import learn_map
     from estimator.markers.pnp import Sighting, square
 
-    mount = camera_mount(bundled, "rest")
+    mount = mount_in_robot(bundled, "rest")
     k = scenes.CameraModel(focal_length=30.0).resized(*SIZE).intrinsics()
     flat = square(0.06) + np.array([0.6, 0.0, 0.001])  # a marker on the floor ahead
     skewed = flat + np.array([[0.0, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.0],
@@ -459,7 +459,7 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     from estimator.evaluation.evaluate import FUSED, evaluate
     from estimator.markers.fusion import fuse_poses, fusion_weights
     from estimator.model.inference import BUNDLED_MODEL
-    from estimator.model.modeldir import read_info
+    from estimator.model.modeldir import read_model_info
 
     model = shutil.copytree(BUNDLED_MODEL, tmp_path / "model")
     for name, args in {"cnn": [str(model)], "markers": ["analytic"]}.items():
@@ -472,7 +472,7 @@ def test_evaluate_scores_a_cnn_fused_with_the_markers(marked, tmp_path, capsys) 
     files = sorted(cnn)
     assert sorted(fused) == files  # every image is answered, as by the CNN alone
     none = np.full(3, np.nan)
-    weights = fusion_weights(read_info(model).metrics)
+    weights = fusion_weights(read_model_info(model).metrics)
     want, taken = fuse_poses(np.array([cnn[f] for f in files]),
                              np.array([seen.get(f, none) for f in files]), weights)  # fmt: skip
     np.testing.assert_allclose([fused[f] for f in files], want, atol=1e-8)

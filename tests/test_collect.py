@@ -18,7 +18,7 @@ import pytest
 
 import scenes
 from estimator.data.collect import collect
-from estimator.data.dataset import DatasetError, open_dataset, read_info, read_manifest
+from estimator.data.dataset import DatasetError, open_dataset, read_dataset_json, read_manifest
 from estimator.data.freespace import STEP_HEIGHT, free_space
 from estimator.data.sampling import make_spec
 from estimator.data.shards import merge
@@ -160,7 +160,7 @@ def test_killed_collection_resumes_to_the_same_dataset(tmp_path: Path, capsys) -
         os.killpg(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=30)
-    assert read_info(killed)["status"] == "incomplete"
+    assert read_dataset_json(killed)["status"] == "incomplete"
     kept, total = len(read_manifest(killed, tolerate_torn_end=True)), len(read_manifest(whole))
     assert 40 <= kept < total
     capsys.readouterr()
@@ -175,7 +175,7 @@ def test_torn_manifest_line_is_recovered(tmp_path: Path) -> None:
     reference = (out / "manifest.csv").read_bytes()
     lines = reference.splitlines(keepends=True)
     (out / "manifest.csv").write_bytes(b"".join(lines[:50]) + lines[50][:20])
-    info = read_info(out)
+    info = read_dataset_json(out)
     info["status"] = "incomplete"
     (out / "dataset.json").write_text(__import__("json").dumps(info))
     assert main(_cli(out, "--workers", "1")) == 0
@@ -196,20 +196,20 @@ def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path, capsys) -> N
     merged = tmp_path / "merged"
     assert main(["collect", "--merge", *map(str, parts), "--out", str(merged)]) == 0
     _same_dataset(whole, merged)
-    assert read_info(merged)["counts"] == read_info(whole)["counts"]
+    assert read_dataset_json(merged)["counts"] == read_dataset_json(whole)["counts"]
     # An incomplete set of shards is refused.
     capsys.readouterr()
     assert main(["collect", "--merge", *map(str, parts[:2]), "--out", str(tmp_path / "m2")]) == 2
     assert "shards do not make the whole: missing [3]" in capsys.readouterr().err
     assert not (tmp_path / "m2").exists()
     # Shards of other samples per pixel do not merge; one from before the field holds one.
-    info = read_info(parts[2])
+    info = read_dataset_json(parts[2])
     for value, merges in ((2, False), (None, True)):
         (parts[2] / "dataset.json").write_text(json.dumps(
             {k: v for k, v in info.items() if k != "supersample"}
             | ({} if value is None else {"supersample": value})))  # fmt: skip
         if merges:
-            assert merge(parts, tmp_path / "old") == read_info(whole)["counts"]["images"]
+            assert merge(parts, tmp_path / "old") == read_dataset_json(whole)["counts"]["images"]
         else:
             with pytest.raises(DatasetError, match="supersample differs"):
                 merge(parts, tmp_path / "ss2")
@@ -227,7 +227,7 @@ def test_shards_are_disjoint_and_merge_to_the_whole(tmp_path: Path, capsys) -> N
 
 
 def test_rerunning_a_finished_collection_renders_nothing(small: Path, capsys) -> None:
-    spec = read_info(small)["sampling"]
+    spec = read_dataset_json(small)["sampling"]
     args = [
         "collect", "--region", *map(str, spec["region"]), "--grid", str(spec["grid"]),
         "--rotations", str(spec["rotations"]), "--width", "80", "--height", "60",

@@ -12,7 +12,7 @@ import pytest
 import scenes
 from estimator.data.collect import collect
 from estimator.data.contact_sheet import Spot, contact_sheet, pick_rows, row_label, spot_summary
-from estimator.data.dataset import INFO, DatasetError, Row
+from estimator.data.dataset import DATASET_JSON, DatasetError, Row
 from estimator.data.freespace import free_space
 from estimator.data.sampling import make_spec
 from simtwo_bridge.cli import main
@@ -121,9 +121,9 @@ def test_a_folder_that_is_not_a_dataset(tmp_path: Path):
 def _copy_with_info(dataset: Path, folder: Path, **changes: object) -> Path:
     """A copy of `dataset` whose dataset.json has `changes` applied at the top level."""
     shutil.copytree(dataset, folder)
-    info = json.loads((folder / INFO).read_text())
+    info = json.loads((folder / DATASET_JSON).read_text())
     info.update(changes)
-    (folder / INFO).write_text(json.dumps(info))
+    (folder / DATASET_JSON).write_text(json.dumps(info))
     return folder
 
 

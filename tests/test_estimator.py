@@ -45,7 +45,7 @@ from estimator.model.heads import (
     with_skip,
 )
 from estimator.model.inference import PoseEstimator
-from estimator.model.modeldir import ModelError, load_model, read_info
+from estimator.model.modeldir import ModelError, load_model, read_model_info
 from estimator.training.epochs import _loss
 from estimator.training.epochs import _val_mae as VAL_MAE  # the real one, before a test wraps it
 from estimator.training.train import (
@@ -386,7 +386,7 @@ def test_evaluate_knows_a_training_part_only_where_the_model_trained(
     # outside the split (another shard, other ambiguity flags): no training part there.
     again = collect_square(tmp_path_factory.mktemp("again2"), bundled, supersample=2,
                            grid=0.01, rotations=8)  # fmt: skip
-    info = read_info(model_dir).trained_on
+    info = read_model_info(model_dir).trained_on
     files, in_split = scored_files(model_dir, info, open_dataset(again), None, "validation")
     val = json.loads((model_dir / "split.json").read_text())["validation"]
     assert in_split and files and set(files) <= set(val)
@@ -436,7 +436,7 @@ def test_evaluate_knows_which_renders_may_show_poses_the_model_learnt(
 
     def scored(**dataset):  # a model of another manifest whose dataset fields are `dataset`
         folder = _model_copy(model_dir, tmp_path / str(len(list(tmp_path.iterdir()))), **dataset)
-        return scored_files(folder, read_info(folder).trained_on, fake, None)
+        return scored_files(folder, read_model_info(folder).trained_on, fake, None)
 
     # Shard 2/2 of its grid shows none of the poses of a model of shard 1/2, all of shard 2/4's.
     assert scored(manifest_sha256="0" * 64, sampling={**sampling, "shard": [1, 2]}) == (

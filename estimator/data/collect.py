@@ -40,9 +40,9 @@ from estimator.data.dataset import (
     DatasetError,
     ManifestAppender,
     Row,
-    read_info,
+    read_dataset_json,
     read_manifest,
-    write_info,
+    write_dataset_json,
     write_manifest,
 )
 from estimator.data.freespace import FREE_SPACE_RULE, free_space
@@ -153,7 +153,7 @@ def _collect(
         "spots": len({(r.ix, r.iy) for r in rows}) if not spec.random else len(rows),
     }
     info["ambiguity"]["decided_by_last_run"] = dict(counts)
-    write_info(folder, info)
+    write_dataset_json(folder, info)
     return CollectResult(
         folder=folder,
         images=len(rows),
@@ -236,7 +236,7 @@ def identity(info: dict[str, Any], key: str) -> Any:
 
 def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[int, Row]:
     """Check an existing collection is this one and keep what it finished."""
-    old = read_info(folder)
+    old = read_dataset_json(folder)
     if old is not None:
         for key in _IDENTITY:
             if identity(old, key) != identity(info, key):
@@ -250,7 +250,7 @@ def _recover(folder: Path, info: dict[str, Any], jobs: list[PoseJob]) -> dict[in
     ):
         # Never clean up a folder we did not make.
         raise DatasetError(f"{folder}: not empty and not a dataset; choose another --out")
-    write_info(folder, info)  # first: from now on the folder is known as this collection's
+    write_dataset_json(folder, info)  # first: from now on the folder is known as this collection's
     wanted = {j.index: j for j in jobs}
     done: dict[int, Row] = {}
     for row in read_manifest(folder, tolerate_torn_end=True):

@@ -21,7 +21,7 @@ from estimator.files import replacing, write_json
 from scenes.camera import check_supersample
 
 MANIFEST = "manifest.csv"
-INFO = "dataset.json"
+DATASET_JSON = "dataset.json"
 IMAGES = "images"
 FIELDS = ("index", "file", "x", "y", "theta", "ix", "iy", "k", "markers", "ambiguous")
 FORMAT_VERSION = 1
@@ -149,9 +149,9 @@ class ManifestAppender:
             self._file.close()
 
 
-def read_info(folder: Path) -> dict[str, Any] | None:
+def read_dataset_json(folder: Path) -> dict[str, Any] | None:
     """dataset.json, or None when the folder has none."""
-    path = folder / INFO
+    path = folder / DATASET_JSON
     if not path.exists():
         return None
     try:
@@ -163,9 +163,9 @@ def read_info(folder: Path) -> dict[str, Any] | None:
     return info
 
 
-def write_info(folder: Path, info: dict[str, Any]) -> None:
+def write_dataset_json(folder: Path, info: dict[str, Any]) -> None:
     """Write dataset.json atomically."""
-    write_json(folder / INFO, info)
+    write_json(folder / DATASET_JSON, info)
 
 
 @dataclass(frozen=True)
@@ -229,12 +229,12 @@ class Dataset:
 def open_dataset(folder: str | Path) -> Dataset:
     """A dataset directory, checked: complete, every row's image present."""
     folder = Path(folder)
-    info = read_info(folder)
+    info = read_dataset_json(folder)
     if info is None:
-        raise DatasetError(f"{folder}: no {INFO}; not a dataset directory")
+        raise DatasetError(f"{folder}: no {DATASET_JSON}; not a dataset directory")
     if info.get("status") != "complete":
         raise DatasetError(f"{folder}: collection is not complete; rerun the collect command")
-    described = DatasetInfo.from_json(info, folder / INFO)
+    described = DatasetInfo.from_json(info, folder / DATASET_JSON)
     rows = read_manifest(folder)
     missing = [r.file for r in rows if not (folder / r.file).is_file()]
     if missing:

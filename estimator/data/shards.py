@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 
 from estimator.data.collect import identity
-from estimator.data.dataset import DatasetError, open_dataset, write_info, write_manifest
+from estimator.data.dataset import DatasetError, open_dataset, write_dataset_json, write_manifest
 
 
 def merge(shards: list[str | Path], out: str | Path) -> int:
@@ -69,5 +69,5 @@ def merge(shards: list[str | Path], out: str | Path) -> int:
     }
     info["merged_from"] = [str(p.folder.resolve()) for p in parts]
     info["ambiguity"] = {"rule": first["ambiguity"]["rule"]}
-    write_info(folder, info)
+    write_dataset_json(folder, info)
     return len(rows)

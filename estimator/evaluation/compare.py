@@ -31,7 +31,7 @@ from estimator.data.images import load_image
 from estimator.data.perturb import perturb_all, shifted_markers, standard
 from estimator.evaluation.comparison_report import (
     REPORTED,
-    Row,
+    MethodRow,
     plot_robustness,
     report_text,
     row_json,
@@ -130,7 +130,7 @@ def compare(
     seen = observe(ds.folder, files, progress, "markers")
     tests = _test_parts(ds, files, cnns, repeats, seed)
     cnns += fused
-    result_rows: dict[str, Row] = {}
+    result_rows: dict[str, MethodRow] = {}
     first: dict[str, np.ndarray] = {}  # first split's predictions per method
     baselines: list[Method] = []  # the first split's
     for r, test in enumerate(tests):
@@ -177,9 +177,9 @@ def compare(
     for m in methods:
         row = result_rows[m.name]
         row.ms, row.mb = _time(m.predict, timing_images), m.mb
-    table_rows = [Row(n, "reported", reported=v) for n, v in REPORTED.items()]
+    table_rows = [MethodRow(n, "reported", reported=v) for n, v in REPORTED.items()]
     if not paper_measured:
-        table_rows.append(Row("CNN, paper preset (VGG16)", "not measured",
+        table_rows.append(MethodRow("CNN, paper preset (VGG16)", "not measured",
                               note="needs VGG16's ImageNet weights: train --preset paper "
                               "--weights FILE, then --model"))  # fmt: skip
     table_rows += list(result_rows.values())
@@ -251,9 +251,9 @@ def _test_parts(ds: Dataset, files: list[str], cnns, repeats: int, seed: int) ->
     return parts
 
 
-def _score(rows: dict[str, Row], name: str, true: np.ndarray, pred: np.ndarray) -> None:
+def _score(rows: dict[str, MethodRow], name: str, true: np.ndarray, pred: np.ndarray) -> None:
     ok = np.isfinite(pred).all(axis=1)
-    row = rows.setdefault(name, Row(name, "measured"))
+    row = rows.setdefault(name, MethodRow(name, "measured"))
     row.answered.append(float(ok.mean()))
     if ok.any():
         row.runs.append(pose_metrics(true[ok], pred[ok]))
@@ -397,14 +397,14 @@ class RouteRun:
 RouteDriver = Callable[[Any, Path, "Estimator"], RouteRun]
 
 
-def _route_rows(scene, route, cnns, analytic_methods, drive: RouteDriver, log) -> list[Row]:
+def _route_rows(scene, route, cnns, analytic_methods, drive: RouteDriver, log) -> list[MethodRow]:
     """Each CNN (and the analytic baseline) with the pose filter, driving `route` in the
     Python sim: the filter's errors against the true pose, every control period."""
     rows = []
     for name, est, _ in [*cnns, *((m.name, m.baseline, None) for m in analytic_methods)]:
         log(f"driving {Path(route).name} with {name} and the filter")
         run = drive(scene, Path(route), est)
-        rows.append(Row(f"{name} + filter, along {Path(route).name}", "measured",
+        rows.append(MethodRow(f"{name} + filter, along {Path(route).name}", "measured",
                         [pose_metrics(run.true, run.filtered)], [1.0],
                         note=f"{run.reached}/{run.waypoints} waypoints; every "
                         "control period of the drive, not the test images"))  # fmt: skip

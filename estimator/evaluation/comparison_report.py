@@ -28,7 +28,7 @@ REPORTED = {
 
 
 @dataclass
-class Row:
+class MethodRow:
     """One method's results: metrics per split over the images it answered, and the share
     of test images it answered, per split; inference ms per image (from RGB) and size (MB)."""
 
@@ -99,7 +99,7 @@ def _cell(m: float, s: float | None, scale: float, d: int) -> str:
     return text if s is None or not math.isfinite(s) else f"{text} ± {s * scale:.{d}f}"
 
 
-def methods_table(rows: list[Row]) -> str:
+def methods_table(rows: list[MethodRow]) -> str:
     """The comparison in the layout of the paper's Table 1, a row per method (Markdown)."""
     head = ["method", "source", "splits", *_HEAD, "answered", "ms / image", "size [MB]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join([":--"] * 3 + ["--:"] * 15) + "|"]
@@ -114,7 +114,7 @@ def methods_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def report_text(content: dict, rows: list[Row]) -> str:
+def report_text(content: dict, rows: list[MethodRow]) -> str:
     lines = [
         "# Pose methods compared",
         "",
@@ -182,7 +182,7 @@ def robustness_table(robustness: dict) -> str:
     return "\n".join(lines)
 
 
-def row_json(r: Row) -> dict[str, Any]:
+def row_json(r: MethodRow) -> dict[str, Any]:
     keys = [k for k, _, _ in _COLS]
     return {"name": r.name, "source": r.source, "note": r.note, "splits": len(r.runs),
             "answered": r.answered, "ms": r.ms, "mb": r.mb,

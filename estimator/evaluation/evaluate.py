@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import estimator.evaluation.report as report
-from estimator.data.dataset import INFO as DATASET_INFO
-from estimator.data.dataset import MANIFEST, Dataset, DatasetError, open_dataset
+from estimator.data.dataset import DATASET_JSON, MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
 from estimator.estimate import TrainedOn
 from estimator.files import file_sha256
@@ -157,7 +156,7 @@ def scored_files(
             theirs = spec_of(trained.sampling, f'{folder}: "dataset": "sampling"')
         except ValueError as e:
             raise ModelError(str(e)) from e
-        ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_INFO}: "sampling"')
+        ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_JSON}: "sampling"')
         if theirs is None or ours is None or not theirs.shares_poses(ours):
             if part != "test":
                 raise ValueError(f"{ds.folder}: {folder} did not learn from these poses, so "

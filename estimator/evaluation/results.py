@@ -17,13 +17,13 @@ from estimator.files import file_sha256
 from estimator.metrics import summarize
 from estimator.model.inference import PoseEstimator, time_inference
 from estimator.model.modeldir import (
-    INFO,
+    MODEL_JSON,
     WEIGHTS,
     LoadedModel,
     ModelInfo,
     network_info,
     save_model,
-    write_info,
+    write_model_info,
     write_split,
 )
 from estimator.model.network import PoseHeads, PoseModel, Tail
@@ -79,12 +79,12 @@ def save_training(result: TrainResult, out: str | Path, *, progress: bool = True
     save_model(out, model, info)
     rep = result.repetitions[0]
     write_split(out, [result.files[i] for i in rep.test], [result.files[i] for i in rep.val])
-    estimator = PoseEstimator(LoadedModel(out, model, ModelInfo.from_dict(info, out / INFO)))
+    estimator = PoseEstimator(LoadedModel(out, model, ModelInfo.from_dict(info, out / MODEL_JSON)))
     images = [load_image(ds.folder / result.files[i]) for i in rep.test[:TIMED_IMAGES]]
     timing = time_inference(estimator, images)
     size_mb = (out / WEIGHTS).stat().st_size / 1e6
     info["inference"] = {**timing, "images": len(images), "model_mb": size_mb}
-    write_info(out, info)  # now with the timings and the size of the saved weights
+    write_model_info(out, info)  # now with the timings and the size of the saved weights
     extra = _extra_rows(result, timing, size_mb)
     name = ds.folder.name
     (out / "metrics.json").write_text(

@@ -26,7 +26,7 @@ from estimator.estimate import Estimate, Estimator, TrainedOn, as_rgb
 from estimator.files import file_sha256, read_description, replacing, write_json
 from estimator.markers.forest import fit_forest, forest_poses, marker_features
 from estimator.markers.marker_map import learn_map
-from estimator.markers.pnp import FUSIONS, Mount, Sighting, camera_mount, detect, locate
+from estimator.markers.pnp import FUSIONS, Mount, Sighting, detect, locate, mount_in_robot
 from scenes import CameraModel, Pose2D
 from scenes.camera import check_supersample
 from scenes.markers import precise_aruco_detector
@@ -164,7 +164,7 @@ def analytic(scene: Scene, attitude: str = "rest", fusion: str = "joint") -> Mar
         raise ValueError(f"scene {scene.folder} has no <camera> shell")
     corners = {m.id: np.asarray(m.corners, dtype=float) for m in scene.markers if not m.mirrored}
     info = {"scene_hash": scene.content_hash}
-    return MarkerBaseline("analytic", scene.camera.focal_length, camera_mount(scene, attitude),
+    return MarkerBaseline("analytic", scene.camera.focal_length, mount_in_robot(scene, attitude),
                           attitude, corners=corners, fusion=fusion, info=info)  # fmt: skip
 
 
@@ -191,7 +191,7 @@ def train_baseline(
     """A marker-map or forest baseline learnt from images (`sightings` of each, `poses` (N, 3)
     x m, y m, θ rad) of a scene rendered at `size` (w, h) with the robot as `attitude` and
     `supersample` × `supersample` samples per pixel."""
-    mount = camera_mount(scene, attitude)
+    mount = mount_in_robot(scene, attitude)
     focal = scene.camera.focal_length
     k = CameraModel(focal_length=focal).resized(*size).intrinsics()
     info: dict[str, Any] = {"scene_hash": scene.content_hash, "images": len(poses)}

@@ -64,7 +64,7 @@ class Mount:
         return cls(r, p)
 
 
-def camera_mount(scene, attitude: str = "rest") -> Mount:
+def mount_in_robot(scene, attitude: str = "rest") -> Mount:
     """The scene's camera mounting, as its robot stands with `attitude` (`scenes.World`)."""
     from scenes.world import World
 

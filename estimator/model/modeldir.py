@@ -31,7 +31,7 @@ from estimator.model.vgg16 import VGG16Features
 from scenes.camera import check_supersample
 
 WEIGHTS = "weights.pt"
-INFO = "model.json"
+MODEL_JSON = "model.json"
 SPLIT = "split.json"  # the saved model's test and validation images, by file name
 KIND = "simtwo-bridge pose model"
 FORMAT_VERSION = 1
@@ -43,7 +43,7 @@ class ModelError(ValueError):
 
 @dataclass(frozen=True)
 class ModelInfo:
-    """model.json, read and checked once (`read_info`): the fields the code uses, typed, with
+    """model.json, read and checked once (`read_model_info`): the fields the code uses, typed, with
     the defaults of files written before a field existed; `raw` is the whole file.
 
     network: the architecture (`network_info`, what `build_model` takes); input_size: (width,
@@ -195,7 +195,7 @@ def save_model(folder: str | Path, model: PoseModel, info: dict[str, Any]) -> Pa
     with replacing(folder / WEIGHTS) as tmp:
         torch.save(state, tmp)
     info["weights"] = weights
-    write_info(folder, info)
+    write_model_info(folder, info)
     return folder
 
 
@@ -212,15 +212,17 @@ def _base_state(net: dict[str, Any]) -> tuple[dict[str, torch.Tensor], str] | No
     return model.state_dict(), file_sha256(path)
 
 
-def write_info(folder: Path, info: dict[str, Any]) -> None:
+def write_model_info(folder: Path, info: dict[str, Any]) -> None:
     """Write (or rewrite) model.json alone, atomically."""
-    write_json(folder / INFO, {"kind": KIND, "format": FORMAT_VERSION, **info}, allow_nan=False)
+    write_json(
+        folder / MODEL_JSON, {"kind": KIND, "format": FORMAT_VERSION, **info}, allow_nan=False
+    )
 
 
-def read_info(folder: str | Path) -> ModelInfo:
+def read_model_info(folder: str | Path) -> ModelInfo:
     """model.json, checked to be a simtwo-bridge model description; ModelError names the file
     and the field that is missing or malformed."""
-    path = Path(folder) / INFO
+    path = Path(folder) / MODEL_JSON
     if not Path(folder).is_dir():
         raise ModelError(f"{folder}: no such model directory")
     return ModelInfo.from_dict(
@@ -252,11 +254,11 @@ def read_split(folder: str | Path) -> tuple[list[str], list[str] | None]:
 def load_model(folder: str | Path) -> LoadedModel:
     """The model in `folder`, in eval mode with gradients off; ModelError if it does not load."""
     folder = Path(folder)
-    info = read_info(folder)
+    info = read_model_info(folder)
     try:
         model = build_model(info.network)
     except (KeyError, TypeError, ValueError) as e:
-        raise ModelError(f'{folder / INFO}: bad "network" section: {e!r}') from e
+        raise ModelError(f'{folder / MODEL_JSON}: bad "network" section: {e!r}') from e
     path = folder / WEIGHTS
     if not path.is_file():
         raise ModelError(f"{path}: missing")
@@ -275,5 +277,5 @@ def load_model(folder: str | Path) -> LoadedModel:
         model.load_state_dict(state, strict=True)
     except RuntimeError as e:
         first = str(e).splitlines()[0:3]
-        raise ModelError(f"{path}: does not fit {folder / INFO}: {' '.join(first)}") from e
+        raise ModelError(f"{path}: does not fit {folder / MODEL_JSON}: {' '.join(first)}") from e
     return LoadedModel(folder, frozen(model), info)

@@ -12,13 +12,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from estimator.data.dataset import INFO as DATASET_INFO
-from estimator.data.dataset import Dataset
+from estimator.data.dataset import DATASET_JSON, Dataset
 from estimator.data.sampling import spec_of
 from estimator.model.features import TrunkKey
 from estimator.model.heads import head_spec_from_dict, widens
-from estimator.model.modeldir import INFO as MODEL_INFO
-from estimator.model.modeldir import SPLIT, load_model, read_info, read_split
+from estimator.model.modeldir import MODEL_JSON, SPLIT, load_model, read_model_info, read_split
 from estimator.model.network import PoseHeads
 from estimator.training.config import TrainConfig, config_from_dict
 from estimator.training.epochs import set_trainable
@@ -36,11 +34,11 @@ def init_config(model_dir: str | Path, **overrides) -> TrainConfig:
     seeds, repeats, loss, more fine-tuned blocks, …) and `init` set; ValueError when an
     override would change the architecture otherwise: more fine-tuned blocks and a wider head
     of the same kind (`heads.widens`) may be asked for."""
-    info = read_info(model_dir)
+    info = read_model_info(model_dir)
     try:
         base = config_from_dict({**info.training_config, "init": None})
     except (KeyError, TypeError, ValueError) as e:
-        raise ValueError(f"{Path(model_dir) / MODEL_INFO}: no usable training configuration "
+        raise ValueError(f"{Path(model_dir) / MODEL_JSON}: no usable training configuration "
                          f"to start from ({e!r})") from e  # fmt: skip
     given = {k: v for k, v in overrides.items() if v is not None}
     for k in ARCHITECTURE:
@@ -100,9 +98,9 @@ def held_out(
     File names stand for grid indices, so they name the same poses only in datasets of the
     same grid (a re-render at another attitude, say, or a shard; `shares_poses`); on
     another grid they do not, and the splits are random."""
-    theirs = spec_of(read_info(model_dir).trained_on.sampling,
-                     f'{Path(model_dir) / MODEL_INFO}: "dataset": "sampling"')  # fmt: skip
-    ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_INFO}: "sampling"')
+    theirs = spec_of(read_model_info(model_dir).trained_on.sampling,
+                     f'{Path(model_dir) / MODEL_JSON}: "dataset": "sampling"')  # fmt: skip
+    ours = spec_of(ds.info.sampling, f'{ds.folder / DATASET_JSON}: "sampling"')
     if theirs is not None and not (ours is not None and theirs.shares_poses(ours)):
         log(f"{model_dir} learnt another sampling of the field (or another shard of it), so "
             "its test images are not these: random splits, whose test part may hold poses it "
