@@ -24,7 +24,9 @@ from estimator.data.dataset import open_dataset
 from estimator.metrics import pose_metrics, summarize
 from estimator.model.features import trunk_features
 from estimator.model.heads import HeadSpec, TargetCoding
-from estimator.training.train import PRESET_CONFIGS, TrainConfig, predict_features, train
+from estimator.training.config import PRESET_CONFIGS, TrainConfig
+from estimator.training.epochs import predict_features
+from estimator.training.train import train
 
 BASE = PRESET_CONFIGS["default"]
 VARIANTS: dict[str, dict] = {

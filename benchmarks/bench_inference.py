@@ -38,7 +38,7 @@ from estimator.model.export import ONNX_FILE
 from estimator.model.inference import PoseEstimator, time_inference
 from estimator.model.modeldir import LoadedModel, ModelInfo, build_model, network_info
 from estimator.model.network import frozen
-from estimator.training.train import PRESET_CONFIGS
+from estimator.training.config import PRESET_CONFIGS
 
 SERVED_RENDERS = 20  # --fuse-markers: random poses rendered to time a served estimate on
 

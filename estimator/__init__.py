@@ -39,10 +39,14 @@ def __getattr__(name: str):
         import estimator.model.inference as inference
 
         return getattr(inference, name)
-    if name in ("train", "TrainConfig"):
-        import estimator.training.train as training
+    if name == "train":
+        from estimator.training.train import train
 
-        return getattr(training, name)
+        return train
+    if name == "TrainConfig":
+        from estimator.training.config import TrainConfig
+
+        return TrainConfig
     if name == "evaluate":
         from estimator.evaluation.evaluate import evaluate
 

@@ -214,7 +214,9 @@ def _add_model_commands(sub: argparse._SubParsersAction, route_driver: RouteDriv
 
 def _train(args: argparse.Namespace) -> int:
     from estimator.evaluation.results import save_training
-    from estimator.training.train import init_config, resolve_config, train
+    from estimator.training.config import resolve_config
+    from estimator.training.train import train
+    from estimator.training.warm_start import init_config
 
     if args.repeats is not None and args.repeats < 1:
         raise ValueError(f"--repeats {args.repeats}: expected at least 1")

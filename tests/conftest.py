@@ -72,7 +72,8 @@ def tiny(tmp_path_factory, bundled: scenes.Scene) -> Path:
 @pytest.fixture(scope="session")
 def trained(tiny: Path):
     """The default preset trained on `tiny` with the FAST settings."""
-    from estimator.training.train import resolve_config, train
+    from estimator.training.config import resolve_config
+    from estimator.training.train import train
 
     return train(tiny, resolve_config("default", **FAST), progress=False, log=lambda _: None)
 

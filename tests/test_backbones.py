@@ -10,20 +10,17 @@ import torch
 import torch.nn.functional as F
 
 from estimator.model.backbones import (
-    BackboneError,
-    EfficientNetLite0,
-    VGG16Features,
     backbone_names,
     backbone_spec,
     build_backbone,
     feature_shape,
-    load_efficientnet_lite0,
-    load_vgg16,
-    packaged_lite0_path,
     preprocess,
     preprocess_lite0,
     preprocess_vgg16,
 )
+from estimator.model.lite0 import EfficientNetLite0, load_efficientnet_lite0, packaged_lite0_path
+from estimator.model.state_dict import BackboneError
+from estimator.model.vgg16 import VGG16Features, load_vgg16
 from estimator.options import BACKBONE_NAMES
 
 VGG16_CONVS = (0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28)

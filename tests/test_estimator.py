@@ -28,12 +28,7 @@ from estimator.data.images import load_image
 from estimator.evaluation.evaluate import evaluate, trunk_key
 from estimator.evaluation.results import _dataset_info, save_training
 from estimator.files import file_sha256
-from estimator.model.backbones import (
-    _REGISTRY,
-    VGG16Features,
-    backbone_spec,
-    load_efficientnet_lite0,
-)
+from estimator.model.backbones import _REGISTRY, backbone_spec
 from estimator.model.features import TrunkKey, trunk_features
 from estimator.model.heads import (
     HeadSpec,
@@ -45,17 +40,14 @@ from estimator.model.heads import (
     with_skip,
 )
 from estimator.model.inference import PoseEstimator
+from estimator.model.lite0 import load_efficientnet_lite0
 from estimator.model.modeldir import ModelError, load_model, read_model_info
-from estimator.training.epochs import _loss
+from estimator.model.vgg16 import VGG16Features
+from estimator.training.config import TrainConfig, resolve_config
+from estimator.training.epochs import _loss, optimizer, predict_features
 from estimator.training.epochs import _val_mae as VAL_MAE  # the real one, before a test wraps it
-from estimator.training.train import (
-    TrainConfig,
-    init_config,
-    optimizer,
-    predict_features,
-    resolve_config,
-    train,
-)
+from estimator.training.train import train
+from estimator.training.warm_start import init_config
 from scenes.markers import aruco_detector, decoded_ids
 from simtwo_bridge.cli import main
 
@@ -828,7 +820,8 @@ def test_with_skip_the_frozen_blocks_output_is_cached_and_trains_as_they_would(
 ) -> None:
     from estimator.model.backbones import preprocess
     from estimator.model.network import Trunk, frozen
-    from estimator.training.train import _check_frozen_front, _fresh_heads, fit
+    from estimator.training.epochs import fit
+    from estimator.training.train import _check_frozen_front, _fresh_heads
 
     backbone = load_efficientnet_lite0()
     rows = open_dataset(tiny).training_rows()
@@ -924,7 +917,7 @@ def test_a_warm_start_on_another_grid_does_not_trust_file_names(
 
 
 def test_weights_hold_only_what_training_changed(model_dir: Path, trained) -> None:
-    from estimator.model.backbones import packaged_lite0_path
+    from estimator.model.lite0 import packaged_lite0_path
 
     info = json.loads((model_dir / "model.json").read_text())
     base = info["weights"]["base"]

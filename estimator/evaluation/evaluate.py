@@ -24,7 +24,7 @@ from estimator.metrics import PoseMetrics, pose_metrics, summarize
 from estimator.model.features import TrunkKey, cached_features, trunk_features
 from estimator.model.modeldir import SPLIT, LoadedModel, ModelError, load_model, read_split
 from estimator.options import PARTS
-from estimator.training.train import predict_features
+from estimator.training.epochs import predict_features
 
 # runs_info's key for a marker baseline's share of images it gave a pose for, per dataset
 ANSWERED = "answered (share of the images a marker baseline gave a pose for)"

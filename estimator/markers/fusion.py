@@ -86,9 +86,9 @@ class FusedEstimator:
     """A `PoseEstimator` whose poses the analytic marker method refines (`fuse_poses`, with
     the CNN's `fusion_weights`).
 
-    An `estimator.estimate.Estimator` with the CNN's `info`, `input_size`, `attitude` and
-    `supersample`, so the bridge and the sim take it in the CNN's place. The markers are
-    decoded in the image as given, at its own size.
+    An `estimator.estimate.Estimator` with the CNN's `metrics`, `trained_on`, `input_size`,
+    `attitude` and `supersample`, so the bridge and the sim take it in the CNN's place. The
+    markers are decoded in the image as given, at its own size.
     """
 
     def __init__(

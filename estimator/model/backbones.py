@@ -15,40 +15,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from estimator.model.lite0 import (
-    LITE0_CHANNELS,
-    LITE0_STAGES,
-    EfficientNetLite0,
-    lite0_feature_size,
-    load_efficientnet_lite0,
-    packaged_lite0_path,
-)
+from estimator.model.lite0 import LITE0_CHANNELS, lite0_feature_size, load_efficientnet_lite0
 from estimator.model.state_dict import BackboneError
-from estimator.model.vgg16 import (
-    VGG16_MISSING_HINT,
-    VGG16Features,
-    load_vgg16,
-    vgg16_feature_size,
-)
-
-__all__ = [
-    "LITE0_STAGES",
-    "VGG16_NAMES",
-    "BackboneError",
-    "BackboneSpec",
-    "EfficientNetLite0",
-    "VGG16Features",
-    "backbone_names",
-    "backbone_spec",
-    "build_backbone",
-    "feature_shape",
-    "load_efficientnet_lite0",
-    "load_vgg16",
-    "packaged_lite0_path",
-    "preprocess",
-    "preprocess_lite0",
-    "preprocess_vgg16",
-]
+from estimator.model.vgg16 import VGG16_MISSING_HINT, load_vgg16, vgg16_feature_size
 
 
 @dataclass(frozen=True)

@@ -23,26 +23,12 @@ from estimator.model.backbones import build_backbone
 from estimator.model.features import TrunkKey, trunk_features
 from estimator.model.heads import TargetCoding
 from estimator.model.network import PoseHeads, Tail, Trunk, frozen
-from estimator.training.config import PRESET_CONFIGS, TrainConfig, resolve_config, weights_path
-from estimator.training.epochs import FitResult, fit, optimizer, predict_features, set_trainable
+from estimator.training.config import TrainConfig, weights_path
+from estimator.training.epochs import FitResult, fit, predict_features, set_trainable
 from estimator.training.splits import split_around, split_indices
-from estimator.training.warm_start import held_out, init_config, warm_heads
+from estimator.training.warm_start import held_out, warm_heads
 
-__all__ = [
-    "PRESET_CONFIGS",
-    "FitResult",
-    "Repetition",
-    "TrainConfig",
-    "TrainResult",
-    "fit",
-    "init_config",
-    "optimizer",
-    "predict_features",
-    "resolve_config",
-    "split_indices",
-    "train",
-    "weights_path",
-]
+__all__ = ["Repetition", "TrainResult", "train"]
 
 
 @dataclass
