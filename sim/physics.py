@@ -9,6 +9,7 @@ most ``fc`` N·m, and each axis driven by `sim.motor.motor_torque` every step.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import pybullet as pb
@@ -47,6 +48,10 @@ class Physics:
         self.client = world.client
         self.dt = world.scene.environment.physics_dt
         self.time = 0.0  # s of simulated time
+        # Called before each step (forces that PyBullet clears after every step: solenoids,
+        # SetSolidForce) and after it (sensor measurements).
+        self.before_step: list[Callable[[], None]] = []
+        self.after_step: list[Callable[[], None]] = []
         pb.setGravity(0, 0, GRAVITY, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=30,
                                      physicsClientId=self.client)  # fmt: skip
@@ -105,8 +110,12 @@ class Physics:
                 torque = motor_torque(axis.drive, state, omega, angle, self.dt)
                 pb.setJointMotorControl2(axis.body, axis.link, pb.TORQUE_CONTROL, force=torque,
                                          physicsClientId=self.client)  # fmt: skip
+        for hook in self.before_step:
+            hook()
         pb.stepSimulation(physicsClientId=self.client)
         self.time += self.dt
+        for hook in self.after_step:
+            hook()
 
     def update_odometry(self) -> None:
         """Encoder counts of every axis since the last call (SimTwo does this before each

@@ -46,7 +46,8 @@ class Sim:
             self.world.close()
             raise
         self.api = SimTwoAPI(self.physics, self.period)
-        self.robot = self.world.camera_robot
+        # the robot whose pose and odometry the loop reports: the camera's, else the first
+        self.robot = scene.camera.robot if scene.camera is not None else 0
         self.steps_per_period = max(1, round(self.period / self.physics.dt))
         self.calls = 0
 
@@ -68,6 +69,7 @@ class Sim:
         """One script period: odometry, references reset, `controller(api)`, physics."""
         self.physics.update_odometry()
         self.physics.reset_references()
+        self.api.before_call()
         if controller is not None:
             controller(self.api)
         self.calls += 1
