@@ -16,21 +16,34 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                        "lock-step with the Python sim.")  # fmt: skip
     verbs = p.add_subparsers(dest="verb", required=True, metavar="VERB")
 
-    r = verbs.add_parser("run", help="run a script on the sim, localized by a bridge it starts",
-                         description="Compile SCRIPT (cached by content), start the bridge "
-                         "(simtwo-bridge serve) on a free UDP port, and run the script every "
-                         "script period in lock-step with the Python sim. The script reads the "
-                         "bridge's port as the scene constant BridgePort. Writes trajectory.csv, "
-                         "paths.png, summary.md and script.log to --out.")  # fmt: skip
+    r = verbs.add_parser("run", help="run a scene's script headless on the sim",
+                         description="Compile SCRIPT (cached by content) and run it every "
+                         "script period in lock-step with the Python sim of SCENE's robots, "
+                         "with SimTwo's script API. When the script talks to a pose bridge "
+                         "(it reads the scene constant BridgePort, as the shipped scripts do) "
+                         "or with --bridge, the bridge (simtwo-bridge serve) is started on a "
+                         "free UDP port and BridgePort is set to it. Writes trajectory.csv, "
+                         "paths.png (with the script's trails), summary.md, script.log, "
+                         "sheet.csv and, when the script draws them, charts.png to --out.",
+                         epilog="example: simtwo-bridge pascal run "
+                         "SimTwo/RobotFactoryLite2022/control.pas --serial commands.txt "
+                         "--seconds 30")  # fmt: skip
     r.add_argument("script", help="a .pas file, or a shipped script: route, query")
     r.add_argument("--scene", type=Path, default=None,
-                   help="scene folder or scene.xml (default: the bundled scene)")  # fmt: skip
+                   help="scene folder or scene.xml (default: the bundled scene; for a "
+                   "control.pas in a scene folder, that folder)")  # fmt: skip
     r.add_argument(
         "--model",
         type=Path,
         default=None,
         help="model directory for the bridge (default: the bundled scene's)",
     )
+    bridge = r.add_mutually_exclusive_group()
+    bridge.add_argument("--bridge", dest="bridge", action="store_true", default=None,
+                        help="start the pose bridge even if the script does not read "
+                        "BridgePort")  # fmt: skip
+    bridge.add_argument("--no-bridge", dest="bridge", action="store_false",
+                        help="never start the pose bridge")  # fmt: skip
     r.add_argument("--route", type=Path, default=None,
                    help="route file (TOML) whose waypoints the run checks, by the true pose; "
                    "with it the run ends when all are reached (default for the shipped route "
@@ -46,6 +59,17 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--const", action="append", default=[], metavar="NAME=VALUE",
                    help="a scene constant for GetSceneConstant, over the scene's "
                    "(repeatable)")  # fmt: skip
+    r.add_argument("--keys", action="append", default=[], metavar="T=KEY[+KEY]",
+                   help="from T s of simulated time on, hold these keys for KeyPressed "
+                   "(VK_ names without VK_: UP, LEFT, A, SPACE...; T= alone: none); "
+                   "repeatable. Default: no key is ever pressed")  # fmt: skip
+    r.add_argument("--press", action="append", default=[], metavar="T=ROW,COL",
+                   help="press the sheet button at ROW,COL at T s (RCButtonPressed); "
+                   "repeatable")  # fmt: skip
+    r.add_argument("--serial", default=None, metavar="FILE|pty",
+                   help="bind ReadComPort/WriteComPort: a file whose bytes the script "
+                   "receives, or 'pty' for a pseudo-terminal whose path is printed (POSIX). "
+                   "Default: none (empty reads, one warning)")  # fmt: skip
     r.add_argument("--camera-stream", action="store_true",
                    help="publish the sim's camera in SimTwo's format and have the bridge read "
                    "it (--simtwo-camera); the scripts then send no pose "
@@ -63,8 +87,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     c.set_defaults(func=_compile)
 
     k = verbs.add_parser("check", help="list functions a script calls that SimTwo lacks",
-                         description="Check that SCRIPT calls only functions in SimTwo's "
-                         "function list (funclist.txt, in SimTwo's scene folders), so that it "
+                         description="Check that SCRIPT uses only what SimTwo's script "
+                         "engine registers: the functions of its funclist.txt (in SimTwo's "
+                         "scene folders) and the constants, types and classes SimTwo adds "
+                         "(VK_* keys, colours, TCanvas, Matrix, TUDPBuffer...), so that it "
                          "runs in SimTwo too.")  # fmt: skip
     k.add_argument("script", help="a .pas file, or a shipped script: route, query")
     k.add_argument("--funclist", type=Path, required=True, help="SimTwo's funclist.txt")
@@ -79,41 +105,110 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import scenes
-    from bridge.launch import start_server
-    from estimator.model.inference import BUNDLED_MODEL
     from pascal.build import compile_script, script_path
+    from pascal.devices import open_port, parse_keys, parse_presses
     from pascal.lockstep import Host
+    from pascal.outputs import write_script_outputs
     from pascal.run import run_script
-    from scenes.camera import SIMTWO_FRAME
-    from sim.camera_publisher import CameraPublisher
-    from sim.report import summary_text, write_outputs
     from sim.route import load_route, scene_route
     from sim.simulator import Sim
 
-    scene = scenes.load(args.scene if args.scene is not None else scenes.BUNDLED_SCENE)
-    model = args.model
-    if model is None:
-        if scene.folder != scenes.BUNDLED_SCENE:
-            raise ValueError(f"--model MODEL_DIR is needed for {scene.folder}")
-        model = BUNDLED_MODEL
+    script = script_path(args.script)
+    scene_path = args.scene
+    if scene_path is None:
+        beside = script.parent / "scene.xml"
+        scene_path = script.parent if beside.is_file() else scenes.BUNDLED_SCENE
+    scene = scenes.load(scene_path)
     route_file = args.route
     if route_file is None and args.script == "route":
         route_file = scene_route(scene)
     route = load_route(route_file) if route_file is not None else None
     overrides = dict(_constant(item) for item in args.const)
+    keys = parse_keys(args.keys)
+    presses = parse_presses(args.press)
+    source = script.read_text(encoding="latin-1")
+    wants_bridge = args.bridge if args.bridge is not None else "bridgeport" in source.lower()
     constants = dict(scene.constants)
-    script = script_path(args.script)
     binary = compile_script(script)
     args.out.mkdir(parents=True, exist_ok=True)
+    port = open_port(args.serial)
+    if port is not None and hasattr(port, "name"):
+        print(f"serial port: {port.name}", file=sys.stderr)
+    server, publisher, size, publish = None, None, (64, 48), None
+    try:
+        if wants_bridge:
+            server, publisher, size, publish = _start_bridge(args, scene, constants)
+        constants.update(overrides)
+        bar = tqdm(total=round(args.seconds, 1), unit="sim s", disable=args.quiet,
+                   file=sys.stderr)  # fmt: skip
+
+        def echo(t: float, line: str) -> None:
+            if not args.quiet:
+                tqdm.write(f"[{t:7.2f} s] {line}", file=sys.stdout)
+
+        try:
+            with Sim(scene, image_size=size) as sim, Host(
+                binary, period=sim.period, dt=sim.physics.dt, constants=constants,
+                udp=("127.0.0.1", args.script_port), udp_wait=args.udp_wait_ms / 1000,
+                seed=args.seed,
+            ) as host:  # fmt: skip
+                sim.api.hold_keys(keys)
+                sim.api.serial = port
+                pending = list(presses)
+
+                def before(sim: Sim) -> None:
+                    while pending and pending[0][0] <= sim.time + 1e-9:
+                        _, row, col = pending.pop(0)
+                        sim.api.sheet.press(row, col)
+                    if publish is not None:
+                        publish(sim)
+
+                run = run_script(sim, host, seconds=args.seconds, route=route,
+                                 bridge_port=int(constants["BRIDGEPORT"]) if server else None,
+                                 progress=lambda t: bar.update(round(t, 1) - bar.n),
+                                 echo=echo, before=before)  # fmt: skip
+                summary = write_script_outputs(run, sim.api, scene, script, args.out)
+        finally:
+            bar.close()
+    finally:
+        if server is not None:
+            server.stop()
+        if publisher is not None:
+            publisher.close()
+        if port is not None:
+            port.close()
+    print(summary)
+    print(f"wrote {args.out}/trajectory.csv, paths.png, summary.md, script.log, sheet.csv")
+    if run.error:
+        print(f"simtwo-bridge: error: {script}: the script stopped: {run.error}", file=sys.stderr)
+        return 1
+    return 0 if run.trajectory.complete else 1
+
+
+def _start_bridge(args: argparse.Namespace, scene, constants: dict) -> tuple:
+    """The pose bridge for a script that talks to one: (server, camera publisher or None,
+    render size, per-call publish or None); sets BRIDGEPORT (and BRIDGECAMERASTREAM)."""
+    import scenes
+    from bridge.launch import start_server
+    from estimator.model.inference import BUNDLED_MODEL
+    from scenes.camera import SIMTWO_FRAME
+    from sim.camera_publisher import CameraPublisher
+
+    model = args.model
+    if model is None:
+        if scene.folder != scenes.BUNDLED_SCENE:
+            raise ValueError(f"the script talks to the pose bridge: pass --model MODEL_DIR "
+                             f"for {scene.folder} (or --no-bridge)")  # fmt: skip
+        model = BUNDLED_MODEL
     bridge_args = ["--model", str(model), "--scene", str(scene.folder), "--udp", "127.0.0.1:0"]
-    publisher, size, before = None, (64, 48), None  # co-simulation: the bridge renders
+    publisher, size, publish = None, (64, 48), None  # co-simulation: the bridge renders
     if args.camera_stream:
         publisher = CameraPublisher("tcp://127.0.0.1:*")
         bridge_args += ["--simtwo-camera", publisher.endpoint]
         constants["BRIDGECAMERASTREAM"] = 1.0
         size = SIMTWO_FRAME
 
-        def before(sim) -> None:
+        def publish(sim) -> None:
             publisher.publish(sim.camera())
 
     try:
@@ -123,45 +218,7 @@ def _run(args: argparse.Namespace) -> int:
             publisher.close()
         raise
     constants["BRIDGEPORT"] = float(server.udp[1])  # the bridge started here, over the scene's
-    constants.update(overrides)
-    bar = tqdm(total=round(args.seconds, 1), unit="sim s", disable=args.quiet, file=sys.stderr)
-
-    def echo(t: float, line: str) -> None:
-        if not args.quiet:
-            tqdm.write(f"[{t:7.2f} s] {line}", file=sys.stdout)
-
-    try:
-        with Sim(scene, image_size=size) as sim, Host(
-            binary, scene, period=sim.period, dt=sim.physics.dt, constants=constants,
-            udp=("127.0.0.1", args.script_port), udp_wait=args.udp_wait_ms / 1000,
-            seed=args.seed,
-        ) as host:  # fmt: skip
-            run = run_script(sim, host, seconds=args.seconds, route=route,
-                             bridge_port=int(constants["BRIDGEPORT"]),
-                             progress=lambda t: bar.update(round(t, 1) - bar.n),
-                             echo=echo, before=before)  # fmt: skip
-    finally:
-        bar.close()
-        server.stop()
-        if publisher is not None:
-            publisher.close()
-    rate = run.periods / run.wall_s if run.wall_s else 0.0
-    facts = (f"Script: {script.name}; {run.periods} Control calls at {rate:.1f} per second; "
-             f"queries to the bridge: {run.queries}, answered with an estimate: "
-             f"{run.answered}; replies waited for in vain: {run.waited_in_vain}.")  # fmt: skip
-    if run.error:
-        facts += f" The script stopped: {run.error}"
-    summary = write_outputs(run.trajectory, scene, args.out,
-                            {"script": str(script), "facts": facts, "error": run.error,
-                             "control_calls": run.periods, "calls_per_s": rate,
-                             "queries": run.queries, "answered": run.answered})  # fmt: skip
-    (args.out / "script.log").write_text("".join(f"{t:.3f}\t{line}\n" for t, line in run.log))
-    print(summary_text(run.trajectory, summary))
-    print(f"wrote {args.out}/trajectory.csv, paths.png, summary.md, script.log")
-    if run.error:
-        print(f"simtwo-bridge: error: {script}: the script stopped: {run.error}", file=sys.stderr)
-        return 1
-    return 0 if run.trajectory.complete else 1
+    return server, publisher, size, publish
 
 
 def _constant(item: str) -> tuple[str, float]:
@@ -185,10 +242,14 @@ def _compile(args: argparse.Namespace) -> int:
 
 def _check(args: argparse.Namespace) -> int:
     from pascal.build import script_path
+    from pascal.coverage import host_names
     from pascal.funclist import read_funclist, unknown_calls
 
     script = script_path(args.script)
-    unknown = unknown_calls(script.read_text(encoding="latin-1"), read_funclist(args.funclist))
+    # what SimTwo registers beyond funclist.txt: the constants, types and classes the
+    # host's units declare for scripts (VK_*, clWhite, TCanvas, Matrix, TUDPBuffer...)
+    known = read_funclist(args.funclist) | host_names()
+    unknown = unknown_calls(script.read_text(encoding="latin-1"), known)
     for name, line in unknown:
         print(f"{script}:{line}: {name} is not in {args.funclist}")
     if not unknown:

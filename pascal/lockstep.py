@@ -1,10 +1,11 @@
 """The lock-step link between the Python sim and a compiled script host (docs/pascal.md).
 
 The host runs as a subprocess; its standard input and output carry one text line per item.
-Before each Control call the sim sends the robots' state; the host runs the script once and
-answers with the references the script set, its WriteLn lines and the datagrams it sent and
-read. Nothing waits on the wall clock except the host's wait for UDP replies (bounded), so
-runs repeat.
+Before each Control call the sim sends "step"; the host runs the script once. The script's
+calls of the sim's functions come as ``call`` lines during it, each answered at once by a
+`pascal.dispatch.Dispatcher`; the call ends with the script's WriteLn lines and the datagrams
+it sent and read. Nothing waits on the wall clock except the host's wait for UDP replies
+(bounded), so runs repeat.
 """
 
 from __future__ import annotations
@@ -14,46 +15,13 @@ import queue
 import subprocess
 import tempfile
 import threading
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
 from pascal.build import PascalError
-from scenes import Pose2D, Scene
-
-
-@dataclass(frozen=True)
-class AxisReading:
-    """One axis as the host's Get* functions report it before a Control call: joint angle
-    (rad), speed (rad/s), encoder counts of the last period, motor current (A) and voltage
-    (V)."""
-
-    pos: float
-    speed: float
-    odo: int
-    current: float
-    volts: float
-
-
-@dataclass(frozen=True)
-class RobotState:
-    """One robot before a Control call: main-body pose and velocity (world frame; m, rad,
-    m/s, rad/s) and its axes in SimTwo's order."""
-
-    pose: Pose2D
-    velocity: Pose2D
-    axes: tuple[AxisReading, ...]
-
-
-class Move(NamedTuple):
-    """A SetRobotPos call: the robot and where it was put (world frame; m, rad)."""
-
-    robot: int
-    x: float
-    y: float
-    z: float
-    theta: float
+from pascal.dispatch import Dispatcher
 
 
 class Datagram(NamedTuple):
@@ -68,9 +36,7 @@ class Datagram(NamedTuple):
 class Outcome:
     """What one Control call did."""
 
-    volts: dict[tuple[int, int], float] = field(default_factory=dict)  # (robot, axis) → V
-    torques: dict[tuple[int, int], float] = field(default_factory=dict)  # → N·m
-    moves: list[Move] = field(default_factory=list)
+    calls: int = 0  # calls of the sim's functions
     log: list[str] = field(default_factory=list)  # WriteLn lines
     sent: list[Datagram] = field(default_factory=list)
     received: list[bytes] = field(default_factory=list)  # datagrams read before the call
@@ -96,7 +62,6 @@ class Host:
     def __init__(
         self,
         binary: Path,
-        scene: Scene,
         *,
         period: float,
         dt: float,
@@ -121,10 +86,7 @@ class Host:
         setup = [f"period {_num(period)}", f"dt {_num(dt)}", f"seed {int(seed)}"]
         if udp is not None:
             setup.append(f"udp {udp[0]} {int(udp[1])} {round(udp_wait * 1000)}")
-        for r, robot in enumerate(scene.robots):
-            setup.append(f"robot {_word(robot.name)}")
-            setup += [f"axis {r} {_word(name)} {part}" for name, part in robot.axes]
-        for name, value in (constants if constants is not None else scene.constants).items():
+        for name, value in (constants or {}).items():
             setup.append(f"const {_word(name)} {_num(value)}")
         try:
             self._send([*setup, "go"])
@@ -135,28 +97,15 @@ class Host:
             self.close()
             raise
 
-    def control(self, robots: Iterable[RobotState]) -> Outcome:
-        """Run one Control call (Initialize first, on the first) with this state."""
-        lines = ["step"]
-        for r, robot in enumerate(robots):
-            p, v = robot.pose, robot.velocity
-            lines.append(f"pose {r} {_num(p.x)} {_num(p.y)} {_num(p.theta)}")
-            lines.append(f"vel {r} {_num(v.x)} {_num(v.y)} {_num(v.theta)}")
-            for i, a in enumerate(robot.axes):
-                lines.append(f"axis {r} {i} {_num(a.pos)} {_num(a.speed)} {int(a.odo)} "
-                             f"{_num(a.current)} {_num(a.volts)}")  # fmt: skip
-        self._send([*lines, "go"])
+    def control(self, dispatcher: Dispatcher) -> Outcome:
+        """Run one Control call (Initialize first, on the first), answering the script's
+        calls of the sim's functions with `dispatcher`."""
+        self._send(["step"])
         out = Outcome()
-        for line in self._until("done"):
+        for line in self._until("done", dispatcher):
             kind, _, rest = line.partition(" ")
             words = rest.split()
-            if kind == "volts":
-                out.volts[int(words[0]), int(words[1])] = float(words[2])
-            elif kind == "torque":
-                out.torques[int(words[0]), int(words[1])] = float(words[2])
-            elif kind == "setpos":
-                out.moves.append(Move(int(words[0]), *map(float, words[1:5])))
-            elif kind == "log":
+            if kind == "log":
                 out.log.append(_unhex(words[0]).decode("latin-1"))
             elif kind == "sent":
                 out.sent.append(Datagram(words[0], int(words[1]), _unhex(words[2])))
@@ -166,6 +115,8 @@ class Host:
                 out.missing = int(words[0])
             elif kind == "error":
                 out.error = _unhex(words[0]).decode("latin-1")
+            elif kind == "call":
+                out.calls += 1
             else:
                 raise PascalError(f"the script host said {line!r}")
         return out
@@ -205,8 +156,9 @@ class Host:
         except OSError as e:
             raise PascalError(f"the script host has stopped: {self._stderr()}") from e
 
-    def _until(self, end: str) -> list[str]:
-        """The host's lines up to `end`; PascalError when it fails, exits or hangs."""
+    def _until(self, end: str, dispatcher: Dispatcher | None = None) -> list[str]:
+        """The host's lines up to `end`, answering its calls with `dispatcher`; PascalError
+        when it fails, exits or hangs."""
         got = []
         while True:
             try:
@@ -222,6 +174,11 @@ class Host:
                 raise PascalError(f"the script host: {_unhex(line[6:]).decode('latin-1')}")
             if line == end:
                 return got
+            if line.startswith("call ") and dispatcher is not None:
+                _, name, *words = line.split(" ")
+                self._send([dispatcher.call(name, words)])
+                got.append("call")
+                continue
             got.append(line)
 
     def _stderr(self) -> str:
@@ -235,7 +192,7 @@ class Host:
 
 
 def _word(name: str) -> str:
-    """A scene name as one word of the link (SimTwo IDs have no spaces)."""
+    """A constant's name as one word of the link."""
     if not name or any(c.isspace() for c in name):
         raise PascalError(f"the name {name!r} cannot be passed to the script host")
     return name

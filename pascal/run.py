@@ -5,7 +5,11 @@ The trajectory is recorded as `sim.closed_loop`'s is (true, estimated, filtered,
 the Python side sees: the true pose and encoder counts from the sim, and the estimate and
 filtered pose from the bridge's replies the script read, each matched by ``seq`` to the period
 whose query it answers. A period whose query got no filtered pose has the last one moved by the
-encoder counts (what the route script steers by).
+encoder counts (what the route script steers by). For a robot that is no differential
+drive (or a scene without a camera) the odometry columns are the true pose.
+
+The script's calls of the sim's functions go to `sim.api` (`pascal.dispatch`). As in
+SimTwo, the first Control call comes after one script period of physics, not at t = 0.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from dataclasses import dataclass, field
 from bridge.protocol import decode_udp_reply, parse_udp
 from bridge.textproto import ProtocolError
 from estimator.estimate import Estimate
-from pascal.lockstep import AxisReading, Host, Outcome, RobotState
+from estimator.tracking.ekf import Odometry
+from pascal.dispatch import Dispatcher
+from pascal.lockstep import Host, Outcome
 from scenes import Pose2D
 from sim.closed_loop import Sample, Trajectory
 from sim.route import Route
@@ -39,6 +45,7 @@ class ScriptRun:
     queries: int = 0
     answered: int = 0  # queries answered with an estimate (the script read the reply)
     waited_in_vain: int = 0  # replies the host waited for and did not get
+    calls: int = 0  # the script's calls of the sim's functions
     wall_s: float = 0.0
 
     @property
@@ -66,27 +73,6 @@ class Visits:
                 self.reached.append(t)
 
 
-def robot_states(sim: Sim) -> list[RobotState]:
-    """Every robot's state now, as the script's Get* functions report it."""
-    api, out = sim.api, []
-    for r, robot in enumerate(sim.scene.robots):
-        axes = tuple(AxisReading(api.GetAxisPos(r, i), api.GetAxisSpeed(r, i),
-                                 api.GetAxisOdo(r, i), api.GetAxisI(r, i), api.GetAxisU(r, i))
-                     for i in range(len(robot.axes)))  # fmt: skip
-        out.append(RobotState(sim.physics.robot_pose(r), sim.physics.robot_velocity(r), axes))
-    return out
-
-
-def apply(api: SimTwoAPI, outcome: Outcome) -> None:
-    """The references a Control call set, for the coming period."""
-    for (r, i), volts in outcome.volts.items():
-        api.SetAxisVoltageRef(r, i, volts)
-    for (r, i), torque in outcome.torques.items():
-        api.SetAxisTorqueRef(r, i, torque)
-    for m in outcome.moves:
-        api.SetRobotPos(m.robot, m.x, m.y, m.z, m.theta)
-
-
 def run_script(
     sim: Sim,
     host: Host,
@@ -109,7 +95,8 @@ def run_script(
     `bridge_port` (any port when None) that parse as pose requests.
     """
     robot = sim.robot
-    odometry = sim.odometry()
+    odometry = _odometry(sim)
+    dispatcher = Dispatcher(sim.api)
     route = route or Route("script", ())
     run = ScriptRun(Trajectory(route))
     started = time.perf_counter()
@@ -123,12 +110,12 @@ def run_script(
     outcome: list[Outcome] = []
 
     def controller(api: SimTwoAPI) -> None:
-        result = host.control(robot_states(sim))
-        apply(api, result)
-        outcome.append(result)
+        outcome.append(host.control(dispatcher))
 
-    pose = sim.pose()
+    # SimTwo's first script call comes once a script period of physics has run
     end = sim.calls + round(seconds / sim.period)
+    sim.step()
+    pose = sim.pose()
     while sim.calls < end:
         k = len(times)
         t, true = sim.time, sim.pose()
@@ -136,8 +123,11 @@ def run_script(
             before(sim)
         sim.step(controller)
         result = outcome.pop()
-        left, right = sim.api.GetAxisOdo(robot, 0), sim.api.GetAxisOdo(robot, 1)
-        pose = odometry.move(pose, left, right)
+        if odometry is not None:
+            left, right = sim.api.GetAxisOdo(robot, 0), sim.api.GetAxisOdo(robot, 1)
+            pose = odometry.move(pose, left, right)
+        else:
+            left, right, pose = 0, 0, true
         times.append(t)
         trues.append(true)
         counts.append((left, right))
@@ -147,6 +137,7 @@ def run_script(
             if echo is not None:
                 echo(t, line)
         run.waited_in_vain += result.missing
+        run.calls += result.calls
         _match_replies(result, sent_at, estimates, filtered, run)
         for datagram in result.sent:
             if bridge_port is None or datagram.port == bridge_port:
@@ -157,13 +148,16 @@ def run_script(
                     pass
         visits.update(t, true)
         waypoints.append(len(visits.reached))
-        still = all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST for a in (0, 1))
+        still = odometry is None or all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST
+                                        for a in (0, 1))  # fmt: skip
         rest = rest + sim.period if still else 0.0
         if progress is not None:
             progress(t)
         if result.error is not None:
             run.error = result.error
             break
+        if sim.api.closed:
+            break  # CloseSimTwo
         if route.waypoints and visits.complete and rest >= route.waypoints[-1].stop + 0.5:
             break
     run.wall_s = time.perf_counter() - started
@@ -172,7 +166,7 @@ def run_script(
     for k, t in enumerate(times):
         if k in filtered:
             steer = filtered[k]
-        elif steer is not None:
+        elif steer is not None and odometry is not None:
             steer = odometry.move(steer, *counts[k])
         run.trajectory.samples.append(Sample(t, trues[k], estimates.get(k),
                                              steer or dead[k], dead[k], waypoints[k]))  # fmt: skip
@@ -180,6 +174,14 @@ def run_script(
     run.trajectory.accepted = len(estimates)
     run.trajectory.rejected = run.queries - len(estimates)
     return run
+
+
+def _odometry(sim: Sim) -> Odometry | None:
+    """The reported robot's wheel odometry, None when it is no differential drive."""
+    try:
+        return sim.odometry()
+    except (ValueError, KeyError):
+        return None
 
 
 def _match_replies(result: Outcome, sent_at: dict[int, int], estimates: dict[int, Estimate],

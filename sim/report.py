@@ -14,9 +14,15 @@ if TYPE_CHECKING:
     from scenes import Scene
 
 
-def write_outputs(run: Trajectory, scene: Scene, out: Path, extra: dict | None = None) -> dict:
+Trails = list[tuple[list[tuple[float, float]], tuple[int, int, int]]]  # xy m, RGB 0-255
+
+
+def write_outputs(run: Trajectory, scene: Scene, out: Path, extra: dict | None = None,
+                  trails: Trails | None = None, notes: str = "") -> dict:  # fmt: skip
     """trajectory.csv, paths.png, summary.md and summary.json in `out`; returns the summary.
-    `extra` adds to the summary; its "facts", a sentence, replaces the one on the filter."""
+    `extra` adds to the summary; its "facts", a sentence, replaces the one on the filter.
+    `trails` (a script's, world xy) are drawn on the paths; `notes` (Markdown) end the
+    summary."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(run, out / "trajectory.csv")
     summary = {
@@ -32,8 +38,9 @@ def write_outputs(run: Trajectory, scene: Scene, out: Path, extra: dict | None =
         **(extra or {}),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(summary_text(run, summary) + "\n\n![paths](paths.png)\n")
-    plot_paths(run, scene, out / "paths.png")
+    text = summary_text(run, summary) + "\n\n![paths](paths.png)\n"
+    (out / "summary.md").write_text(text + (f"\n{notes}\n" if notes else ""))
+    plot_paths(run, scene, out / "paths.png", trails)
     return summary
 
 
@@ -64,8 +71,9 @@ def error_cells(e: dict[str, float]) -> str:
             f"{math.degrees(e['theta_max']):.2f}")  # fmt: skip
 
 
-def plot_paths(run: Trajectory, scene: Scene, path: Path) -> Path:
-    """Top view of the field with the true, filtered, odometry and estimated paths."""
+def plot_paths(run: Trajectory, scene: Scene, path: Path, trails: Trails | None = None) -> Path:
+    """Top view of the field with the true, filtered, odometry and estimated paths, and
+    `trails` (xy m, RGB 0-255) as a script drew them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,6 +93,11 @@ def plot_paths(run: Trajectory, scene: Scene, path: Path) -> Path:
                                 ("true", "black", "true")):  # fmt: skip
         ax.plot([getattr(x, attr).x for x in s], [getattr(x, attr).y for x in s], color=colour,
                 lw=1.2, label=label, zorder=5)  # fmt: skip
+    for k, (points, rgb) in enumerate(trails or []):
+        if points:
+            ax.plot([p[0] for p in points], [p[1] for p in points], marker=".", ms=3, lw=1,
+                    color=tuple(c / 255 for c in rgb), label="trails" if k == 0 else None,
+                    zorder=6)  # fmt: skip
     wps = run.route.waypoints
     ax.scatter([w.x for w in wps], [w.y for w in wps], marker="x", s=60, color="red",
                label="waypoints", zorder=6)  # fmt: skip

@@ -13,15 +13,20 @@ from __future__ import annotations
 from sim.api.axes import AxesAPI
 from sim.api.base import APIBase, ScriptError
 from sim.api.bodies import BodiesAPI
+from sim.api.devices import DevicesAPI
+from sim.api.drawing import DrawingAPI
+from sim.api.planning import PlanningAPI
 from sim.api.records import TState2D
 from sim.api.sensors import SensorsAPI
+from sim.api.sheet import SheetAPI
 from sim.api.things import ThingsAPI
 from sim.api.utilities import UtilitiesAPI
 from sim.physics import Physics
 
 __all__ = ["ScriptError", "SimTwoAPI", "TState2D"]
 
-_GROUPS = (BodiesAPI, AxesAPI, SensorsAPI, ThingsAPI, UtilitiesAPI)
+_GROUPS = (BodiesAPI, AxesAPI, SensorsAPI, ThingsAPI, SheetAPI, DrawingAPI, DevicesAPI,
+           PlanningAPI, UtilitiesAPI)  # fmt: skip
 
 
 class SimTwoAPI(*_GROUPS):

@@ -8,7 +8,8 @@ program simtwo_script_host;
 {$mode delphi}{$H+}
 
 uses
-  SysUtils, Classes, Math, simtwohost;
+  // later units shadow earlier ones: SimTwo's Sign, not Math's
+  SysUtils, Classes, Math, Variants, simtwomatrix, simtwoutils, simtwonet, simtwogui, simtwohost;
 
 const
   MaxDim = 8;

@@ -1,10 +1,13 @@
 { SimTwo's script functions for the headless host, with SimTwo's names, signatures and meanings
-  (simtwo-spec.md §4.1-4.6), over the lock-step link to the Python sim (docs/pascal.md).
+  (simtwo-spec.md §4), over the lock-step link to the Python sim (docs/pascal.md).
 
-  The Python sim sends the robots' state before each Control call on standard input; the host
-  runs the script and answers on standard output with the references the script set, the
-  script's WriteLn lines and the datagrams it sent and read. Only the functions a route script
-  uses are here: a script that calls any other fails to compile, naming it. }
+  Before each Control call the sim sends "step"; the host takes the datagrams that arrived,
+  runs the script, and answers with the script's WriteLn lines, the datagrams it sent and read,
+  and "done". The functions on the sim's bodies, axes, sensors, sheet, trails and devices are
+  calls to the sim during the Control call: "call NAME ARG..." out, "ret VALUE..." or
+  "err MESSAGE" back (numbers in decimal, strings, matrices and records hex-encoded), so each
+  has the Python sim's semantics (sim/api/) and sees what the calls before it did. The script
+  socket, the scene constants, the clock and the random generator are the host's own. }
 unit simtwohost;
 
 {$mode delphi}{$H+}
@@ -12,7 +15,7 @@ unit simtwohost;
 interface
 
 uses
-  SysUtils, Classes, Math, BaseUnix, Sockets;
+  SysUtils, Classes, Math, BaseUnix, Sockets, simtwomatrix;
 
 type
   TState2D = record
@@ -23,50 +26,228 @@ type
     x, y, z: Double;
   end;
 
+  TAxisState = record
+    pos, vel, Torque, Vm, Im: Double;
+  end;
+
+  TRGBAColor = record
+    Red, Green, Blue, alpha: LongInt;
+  end;
+
+  TMotorPars = record
+    Ri, Li, Ki, Vmax, Imax, GearRatio: Double;
+    simple, active: Boolean;
+  end;
+
+  TMotorControllerPars = record
+    Ki, Kd, Kp, Kf: Double;
+  end;
+
+  TFrictionDef = record
+    Bv, Fc, CoulombLimit: Double;
+  end;
+
+  TAxisPoint = record
+    pos, speed, final_time: Double;
+  end;
+
   TScriptProc = procedure;
 
 var
   // SimTwo's script variable: completed Control calls × the physics step (spec §4.5).
   Time: Double;
 
-{ Robots: the pose of the main body, metres and radians in the world frame. }
+{ The sim's: robots, solids, shells, things, obstacles, sensors, axes, trails, keyboard,
+  path planning, charts, serial port, sheet, Modbus, camera (sim/api/). }
+procedure SetRobotPos(R: LongInt; x: Double; y: Double; z: Double; teta: Double);
 function GetRobotIndex(ID: string): LongInt;
+function GetRobotPos2D(R: LongInt): TState2D;
+function GetRobotVel2D(R: LongInt): TState2D;
+function GetRobotCenterOfMass(R: LongInt): TPoint3D;
+function GetSolidIndex(R: LongInt; ID: string): LongInt;
+procedure SetSolidMass(R: LongInt; i: LongInt; nmass: Double);
+function GetSolidMass(R: LongInt; i: LongInt): Double;
+function GetSolidCenterOfMass(R: LongInt; i: LongInt): TPoint3D;
+procedure SetSolidPos(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+procedure SetSolidPosMat(R: LongInt; i: LongInt; const P: Matrix);
+procedure SetSolidRotationMat(R: LongInt; i: LongInt; const Rot: Matrix);
+procedure SetSolidLinearVel(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+procedure SetSolidAngularVel(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+function GetSolidPos(R: LongInt; i: LongInt): TPoint3D;
+function GetSolidLinearVel(R: LongInt; i: LongInt): TPoint3D;
+function GetSolidPosMat(R: LongInt; i: LongInt): Matrix;
+function GetSolidLinearVelMat(R: LongInt; i: LongInt): Matrix;
+function GetSolidRotMat(R: LongInt; i: LongInt): Matrix;
+function GetSolidAgularVelMat(R: LongInt; i: LongInt): Matrix;
+function GetSolidTag(R: LongInt; i: LongInt): string;
+procedure SetSolidTag(R: LongInt; i: LongInt; newTag: string);
+function GetShellTag(R: LongInt; i: LongInt): string;
+procedure SetShellTag(R: LongInt; i: LongInt; newTag: string);
 function GetRobotX(R: LongInt): Double;
 function GetRobotY(R: LongInt): Double;
 function GetRobotTheta(R: LongInt): Double;
-function GetRobotPos2D(R: LongInt): TState2D;
-function GetRobotVel2D(R: LongInt): TState2D;
 function GetRobotVx(R: LongInt): Double;
 function GetRobotVy(R: LongInt): Double;
 function GetRobotW(R: LongInt): Double;
-procedure SetRobotPos(R: LongInt; x: Double; y: Double; z: Double; teta: Double);
-function GetSceneConstant(constantName: string; defaultValue: Double): Double;
-
-{ Axes: references hold until the next Control call, then SimTwo resets them to 0. }
-function GetAxisIndex(R: LongInt; ID: string; i: LongInt): LongInt;
-procedure SetAxisVoltageRef(R: LongInt; i: LongInt; aVoltage: Double);
-procedure SetAxisTorqueRef(R: LongInt; i: LongInt; aTorque: Double);
+function GetSolidX(R: LongInt; i: LongInt): Double;
+function GetSolidY(R: LongInt; i: LongInt): Double;
+function GetSolidZ(R: LongInt; i: LongInt): Double;
+function GetSolidTheta(R: LongInt; i: LongInt): Double;
+function GetSolidVx(R: LongInt; i: LongInt): Double;
+function GetSolidVy(R: LongInt; i: LongInt): Double;
+function GetSolidVz(R: LongInt; i: LongInt): Double;
+function GetSolidColor(R: LongInt; i: LongInt): TRGBAColor;
+procedure SetSolidColor(R: LongInt; I: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+procedure SetSolidSurfaceFriction(R: LongInt; i: LongInt; mu: Double; mu2: Double);
+procedure SetSolidForce(R: LongInt; i: LongInt; Fx: Double; Fy: Double; Fz: Double);
+function GetSolidSize(R: LongInt; i: LongInt): TPoint3D;
+procedure SetSolidSize(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+function GetGlobalSensorIndex(ID: string): LongInt;
+function GetGlobalSensorVal(i: LongInt): Double;
+function GetGlobalSensorValues(i: LongInt): Matrix;
+procedure SetGlobalSensorVin(i: LongInt; Vin: Byte);
+procedure SetSensorVin(R: LongInt; i: LongInt; Vin: Byte);
+function GetSensorIndex(R: LongInt; ID: string): LongInt;
+function GetSensorVal(R: LongInt; i: LongInt): Double;
+procedure SetSensorColor(R: LongInt; i: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+function GetSensorValues(R: LongInt; i: LongInt): Matrix;
+function GetThingIndex(ID: string): LongInt;
+function GetThingsCount(): LongInt;
+function GetThingColor(T: LongInt; c: LongInt): TRGBAColor;
+procedure SetThingColor(T: LongInt; c: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+function GetThingPos(T: LongInt): TPoint3D;
+procedure SetThingPos(T: LongInt; x: Double; y: Double; z: Double);
+function GetThingRotMat(T: LongInt): Matrix;
+procedure SetThingRotationMat(T: LongInt; const Rot: Matrix);
+function GetThingAgularVelMat(T: LongInt): Matrix;
+function GetThingSize(T: LongInt): TPoint3D;
+procedure SetThingSize(T: LongInt; x: Double; y: Double; z: Double);
+function AddThingBox(ID: string; mass: Double; posx: Double; posY: Double; posZ: Double; sizeX: Double; sizeY: Double; sizeZ: Double; rgb24: LongInt): LongInt;
+function AddThingSphere(ID: string; mass: Double; posX: Double; posY: Double; posZ: Double; radius: Double; rgb24: LongInt): LongInt;
+function AddThingCylinder(ID: string; mass: Double; posx: Double; posY: Double; posZ: Double; radius: Double; len: Double; rgb24: LongInt): LongInt;
+function DeleteThing(ID: string): LongInt;
+procedure MeshThing(ID: string; MeshFile: string; MeshShadowFile: string; MeshScale: Double; MeshCastsShadows: Boolean);
+procedure SetThingForce(T: LongInt; Fx: Double; Fy: Double; Fz: Double);
+procedure SetThingForceAtRelPos(T: LongInt; Fx: Double; Fy: Double; Fz: Double; Px: Double; Py: Double; Pz: Double);
+procedure SetThingRelForce(T: LongInt; Fx: Double; Fy: Double; Fz: Double);
+procedure SetThingRelForceAtRelPos(T: LongInt; Fx: Double; Fy: Double; Fz: Double; Px: Double; Py: Double; Pz: Double);
+procedure SetThingSurfaceMu(T: LongInt; mu: Double; mu2: Double);
+function GetThingSpeed(T: LongInt): TPoint3D;
+procedure SetThingSpeed(T: LongInt; vx: Double; vy: Double; vz: Double);
+procedure SetThingLinearVel(T: LongInt; x: Double; y: Double; z: Double);
+procedure SetThingAngularVel(T: LongInt; x: Double; y: Double; z: Double);
+function GetThingAngularVel(T: LongInt): TPoint3D;
+procedure ClearThings();
+function GetShellPos(R: LongInt; i: LongInt): TPoint3D;
+procedure SetShellColor(R: LongInt; i: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+function GetShellColor(R: LongInt; i: LongInt): TRGBAColor;
+function GetObstacleIndex(ID: string): LongInt;
+procedure SetObstacleColor(I: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+function GetObstacleColor(I: LongInt): TRGBAColor;
+function GetObstaclePos(T: LongInt): TPoint3D;
+procedure SetObstaclePos(T: LongInt; x: Double; y: Double; z: Double);
+function GetObstacleRotMat(T: LongInt): Matrix;
+procedure SetObstacleRotationMat(T: LongInt; const Rot: Matrix);
+function AddOBstacleBox(ID: string; posx: Double; posY: Double; posZ: Double; sizeX: Double; sizeY: Double; sizeZ: Double; rgb24: LongInt): LongInt;
+function DeleteObstacle(ID: string): LongInt;
+procedure ClearObstacles();
 function GetAxisOdo(R: LongInt; i: LongInt): LongInt;
+function GetAxisState(R: LongInt; i: LongInt): TAxisState;
 function GetAxisPos(R: LongInt; i: LongInt): Double;
 function GetAxisSpeed(R: LongInt; i: LongInt): Double;
-function GetAxisPosDeg(R: LongInt; i: LongInt): Double;
-function GetAxisSpeedDeg(R: LongInt; i: LongInt): Double;
+function GetAxisTorque(R: LongInt; i: LongInt): Double;
 function GetAxisI(R: LongInt; i: LongInt): Double;
 function GetAxisU(R: LongInt; i: LongInt): Double;
+function GetAxisUIPower(R: LongInt; i: LongInt): Double;
+function GetAxisTWPower(R: LongInt; i: LongInt): Double;
+function GetAxisStateRef(R: LongInt; i: LongInt): TAxisState;
+function GetAxisPosRef(R: LongInt; i: LongInt): Double;
+function GetAxisSpeedRef(R: LongInt; i: LongInt): Double;
+function GetAxisMotorSpeed(R: LongInt; i: LongInt): Double;
+function GetAxisMotorPos(R: LongInt; i: LongInt): Double;
+function GetAxisMotorPosDeg(R: LongInt; i: LongInt): Double;
+function GetAxisEnergy(R: LongInt; i: LongInt): Double;
+procedure ResetAxisEnergy(R: LongInt; i: LongInt);
+procedure SetMotorPars(R: LongInt; i: LongInt; const aMotorPars: TMotorPars);
+function GetMotorPars(R: LongInt; i: LongInt): TMotorPars;
+procedure SetMotorControllerPars(R: LongInt; i: LongInt; nKi: Double; nKd: Double; nKp: Double; nKf: Double);
+function GetMotorControllerPars(R: LongInt; i: LongInt): TMotorControllerPars;
+procedure SetMotorControllerMode(R: LongInt; i: LongInt; newMode: string);
+function GetMotorControllerMode(R: LongInt; i: LongInt): string;
+procedure SetMotorControllerState(R: LongInt; i: LongInt; newState: Boolean);
+function GetMotorControllerState(R: LongInt; i: LongInt): Boolean;
+procedure SetMotorActive(R: LongInt; i: LongInt; nState: Boolean);
+function IsMotorActive(R: LongInt; i: LongInt): Boolean;
+procedure SetFrictionDef(R: LongInt; i: LongInt; nBv: Double; nFc: Double; nCoulombLimit: Double);
+function GetFrictionDef(R: LongInt; i: LongInt): TFrictionDef;
+procedure SetBeltSpeed(R: LongInt; i: LongInt; nSpeed: Double);
+function GetBeltSpeed(R: LongInt; i: LongInt): Double;
+procedure SetAxisSpring(R: LongInt; i: LongInt; k: Double; ZeroPos: Double);
+procedure SetAxisStateRef(R: LongInt; i: LongInt; const aState: TAxisState);
+procedure SetAxisPosRef(R: LongInt; i: LongInt; aPos: Double);
+procedure SetAxisSpeedRef(R: LongInt; i: LongInt; aSpeed: Double);
+procedure SetAxisVoltageRef(R: LongInt; i: LongInt; aVoltage: Double);
+procedure SetAxisTorqueRef(R: LongInt; i: LongInt; aTorque: Double);
+function GetAxisPosDeg(R: LongInt; i: LongInt): Double;
+function GetAxisSpeedDeg(R: LongInt; i: LongInt): Double;
+function GetAxisPosRefDeg(R: LongInt; i: LongInt): Double;
+function GetAxisSpeedRefDeg(R: LongInt; i: LongInt): Double;
+function GetAxisIndex(R: LongInt; ID: string; i: LongInt): LongInt;
+procedure LoadJointWayPoints(r: LongInt; JointPointsFileName: string);
+procedure SaveJointWayPoints(r: LongInt; JointPointsFileName: string);
+function CountJointWayPoints(R: LongInt; i: LongInt): LongInt;
+function GetJointWayPoint(R: LongInt; i: LongInt; idx: LongInt): TAxisPoint;
+procedure SetJointWayPoint(R: LongInt; i: LongInt; idx: LongInt; apos: Double; aspeed: Double; atime: Double);
+function GetAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt): TAxisPoint;
+procedure SetAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt; const LP: TAxisPoint);
+procedure AddAxisTrajPoint(R: LongInt; i: LongInt; const LP: TAxisPoint);
+procedure DelAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt);
+function CountAxisTrajPoints(R: LongInt; i: LongInt): LongInt;
+procedure ClearAxisTrajPoints(R: LongInt; i: LongInt);
+procedure SetTrailColor(T: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+procedure AddTrailNode(T: LongInt; x: Double; y: Double; z: Double);
+procedure DelTrailNode(T: LongInt);
+procedure ClearTrail(T: LongInt);
+function KeyPressed(k: LongInt): Boolean;
+procedure ClearAStarMap();
+procedure SetupAStarMap(xi: LongInt; yi: LongInt; xt: LongInt; yt: LongInt; nEucliDistK: Double);
+procedure AddAStarObstacleCircle(xc: Double; yc: Double; r: Double);
+procedure AddAStarObstacleRect(xi: Double; yi: Double; xf: Double; yf: Double);
+procedure CalcAStarPath();
+function GetAStarPathPoint(i: LongInt): TPoint;
+function GetAStarPathCount(): LongInt;
+procedure ChartSeriesAddXY(ChartIndex: LongInt; SeriesIndex: LongInt; X: Double; Y: Double);
+procedure ChartSeriesClear(ChartIndex: LongInt; SeriesIndex: LongInt);
+procedure ChartSetAxisMinMax(ChartIndex: LongInt; Xmin: Double; Xmax: Double; Ymin: Double; Ymax: Double);
+procedure ChartSeriesSetColor(ChartIndex: LongInt; SeriesIndex: LongInt; newColor: LongInt);
+function ChartSeriesGetCount(ChartIndex: LongInt): LongInt;
+procedure ChartSeriesSetCount(ChartIndex: LongInt; SeriesCount: LongInt);
+function ChartSeriesCreate(ChartIndex: LongInt): LongInt;
+procedure ChartSeriesDeleteAll(ChartIndex: LongInt);
+function ReadComPort(): string;
+procedure WriteComPort(s: string);
+procedure SetRCValue(r: LongInt; c: LongInt; s: string);
+function GetRCValue(r: LongInt; c: LongInt): Double;
+function GetRCText(r: LongInt; c: LongInt): string;
+function RCButtonPressed(r: LongInt; c: LongInt): Boolean;
+function RangeToMatrix(r: LongInt; c: LongInt; rows: LongInt; cols: LongInt): Matrix;
+procedure MatrixToRange(r: LongInt; c: LongInt; const M: Matrix);
+procedure MatrixToRangeF(r: LongInt; c: LongInt; const M: Matrix; FormatString: string);
+procedure ClearButtons();
+procedure RefreshSheets();
+procedure CloseSimTwo();
+procedure SetRCBackColor(r: LongInt; c: LongInt; newColor: LongInt);
+function getModbusCoil(bit_addr: LongInt): Boolean;
+function getModbusInput(bit_addr: LongInt): Boolean;
+procedure setModbusCoil(bit_addr: LongInt; new_state: Boolean);
+procedure setModbusInput(bit_addr: LongInt; new_state: Boolean);
+function GetCameraPixel(X: LongInt; Y: LongInt): TRGBAColor;
 
-{ Utilities. }
+{ The host's own. }
+function GetSceneConstant(constantName: string; defaultValue: Double): Double;
 function ScriptPeriod: Double;
 procedure WriteLn(S: string);
-function KeyPressed(k: LongInt): Boolean;
 function GetTickCount: LongWord;
-function NormalizeAngle(ang: Double): Double;
-function DiffAngle(a1: Double; a2: Double): Double;
-function ATan2(y: Double; x: Double): Double;
-function Sat(a: Double; limit: Double): Double;
-function Dist(x: Double; y: Double): Double;
-function Sign(a: Double): Double;
-function Deg(angle: Double): Double;
-function Rad(angle: Double): Double;
 function random01: Double;
 procedure Randomize;
 
@@ -76,37 +257,16 @@ function ReadUDPData: string;
 function ReadUDPPacket: string;
 function GetUDPPacketCount: LongInt;
 
-{ The host's loop: called once by the host program with the script's procedures. }
+{ host: the lock-step loop, called once by the host program with the script's procedures }
 procedure HostRun(Init, Control: TScriptProc);
 
 implementation
 
 const
-  MaxRobots = 16;
-  MaxAxes = 32;
   OwedCalls = 3;  // calls whose datagrams are waited for (ReceiveBeforeCall)
   DegradedWaitMs = 100;
 
-type
-  TAxis = record
-    name: string;
-    part: LongInt;
-    pos, speed, current, volts: Double;
-    odo: LongInt;
-    voltsRef, torqueRef: Double;
-    voltsSet, torqueSet: Boolean;
-  end;
-
-  TRobot = record
-    name: string;
-    pose, vel: TState2D;
-    axisCount: LongInt;
-    axes: array[0..MaxAxes - 1] of TAxis;
-  end;
-
 var
-  robots: array[0..MaxRobots - 1] of TRobot;
-  robotCount: LongInt = 0;
   constNames, constValues: TStringList;
   period: Double = 0.04;
   physicsDt: Double = 0.001;
@@ -123,17 +283,31 @@ var
 { --- the link to the Python sim ------------------------------------------------------------- }
 
 function Hex(const s: string): string;
+const
+  Digits: array[0..15] of Char = '0123456789ABCDEF';
 var
   i: LongInt;
 begin
   SetLength(Result, 2 * Length(s));
   for i := 1 to Length(s) do
   begin
-    Result[2 * i - 1] := IntToHex(Ord(s[i]), 2)[1];
-    Result[2 * i] := IntToHex(Ord(s[i]), 2)[2];
+    Result[2 * i - 1] := Digits[Ord(s[i]) shr 4];
+    Result[2 * i] := Digits[Ord(s[i]) and 15];
   end;
   if Result = '' then
     Result := '-';  // an empty field would vanish between spaces
+end;
+
+function Unhex(const s: string): string;
+var
+  i: LongInt;
+begin
+  Result := '';
+  if s = '-' then
+    Exit;
+  SetLength(Result, Length(s) div 2);
+  for i := 1 to Length(s) div 2 do
+    Result[i] := Chr(StrToInt('$' + Copy(s, 2 * i - 1, 2)));
 end;
 
 function Num(v: Double): string;
@@ -146,79 +320,1183 @@ begin
   raise Exception.Create(msg);
 end;
 
-function Robot(const fn: string; R: LongInt): LongInt;
+procedure Send(const line: string);
 begin
-  if (R < 0) or (R >= robotCount) then
-    Fail(Format('%s: no robot %d (the scene has %d)', [fn, R, robotCount]));
-  Result := R;
+  System.WriteLn(Output, line);
 end;
 
-function Axis(const fn: string; R, i: LongInt): LongInt;
+{ The link broke (the sim went away, or said something this host does not know): nothing
+  sensible is left to do. }
+procedure LinkFatal(const msg: string);
 begin
-  Robot(fn, R);
-  if (i < 0) or (i >= robots[R].axisCount) then
-    Fail(Format('%s: robot %d has no axis %d (it has %d)', [fn, R, i, robots[R].axisCount]));
-  Result := i;
+  Send('fatal ' + Hex(msg));
+  Flush(Output);
+  Halt(1);
 end;
 
-{ --- robots ------------------------------------------------------------------------------------ }
+function Words(const line: string): TStringList;
+begin
+  Result := TStringList.Create;
+  Result.Delimiter := ' ';
+  Result.StrictDelimiter := True;
+  Result.DelimitedText := line;
+end;
+
+function ParseNum(const w: string): Double;
+begin
+  if w = 'nan' then
+    Result := NaN
+  else if w = 'inf' then
+    Result := Infinity
+  else if w = '-inf' then
+    Result := NegInfinity
+  else
+    Result := StrToFloat(w);
+end;
+
+function ArgWord(const v: TVarRec): string;
+begin
+  case v.VType of
+    vtInteger: Result := IntToStr(v.VInteger);
+    vtInt64: Result := IntToStr(v.VInt64^);
+    vtQWord: Result := IntToStr(v.VQWord^);
+    vtExtended: Result := Num(v.VExtended^);
+    vtCurrency: Result := Num(v.VCurrency^);
+    vtBoolean: if v.VBoolean then Result := '1' else Result := '0';
+    vtChar: Result := Hex(v.VChar);
+    vtWideChar: Result := Hex(AnsiString(WideString(v.VWideChar)));
+    vtString: Result := Hex(v.VString^);
+    vtAnsiString: Result := Hex(AnsiString(v.VAnsiString));
+    vtUnicodeString: Result := Hex(AnsiString(UnicodeString(v.VUnicodeString)));
+    vtPChar: Result := Hex(StrPas(v.VPChar));
+  else
+    Result := '';
+    LinkFatal('an argument of a type the link does not carry');
+  end;
+end;
+
+{ One call to the sim: its answer's words (the caller frees them). An "err" answer raises
+  the sim's message in the script, which stops it as SimTwo stops a script. }
+function Call(const name: string; const args: array of const): TStringList;
+var
+  line: string;
+  i: LongInt;
+begin
+  line := 'call ' + name;
+  for i := 0 to High(args) do
+    line := line + ' ' + ArgWord(args[i]);
+  Send(line);
+  Flush(Output);
+  if EOF(Input) then
+    LinkFatal('the sim closed the link during ' + name);
+  System.ReadLn(Input, line);
+  if Copy(line, 1, 4) = 'err ' then
+    raise Exception.Create(Unhex(Copy(line, 5, MaxInt)));
+  if (line <> 'ret') and (Copy(line, 1, 4) <> 'ret ') then
+    LinkFatal(name + ': expected "ret", got "' + line + '"');
+  Result := Words(Copy(line, 5, MaxInt));
+end;
+
+procedure CallProc(const name: string; const args: array of const);
+begin
+  Call(name, args).Free;
+end;
+
+function RetD(w: TStringList): Double;
+begin
+  try
+    Result := ParseNum(w[0]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetI(w: TStringList): LongInt;
+begin
+  try
+    Result := StrToInt(w[0]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetB(w: TStringList): Boolean;
+begin
+  try
+    Result := w[0] = '1';
+  finally
+    w.Free;
+  end;
+end;
+
+function RetS(w: TStringList): string;
+begin
+  try
+    Result := Unhex(w[0]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetM(w: TStringList): Matrix;
+begin
+  try
+    Result := MatrixFromWire(Unhex(w[0]));
+  finally
+    w.Free;
+  end;
+end;
+
+function RetState2D(w: TStringList): TState2D;
+begin
+  try
+    Result.x := ParseNum(w[0]);
+    Result.y := ParseNum(w[1]);
+    Result.angle := ParseNum(w[2]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetPoint3D(w: TStringList): TPoint3D;
+begin
+  try
+    Result.x := ParseNum(w[0]);
+    Result.y := ParseNum(w[1]);
+    Result.z := ParseNum(w[2]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetRGBA(w: TStringList): TRGBAColor;
+begin
+  try
+    Result.Red := StrToInt(w[0]);
+    Result.Green := StrToInt(w[1]);
+    Result.Blue := StrToInt(w[2]);
+    Result.alpha := StrToInt(w[3]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetAxisState(w: TStringList): TAxisState;
+begin
+  try
+    Result.pos := ParseNum(w[0]);
+    Result.vel := ParseNum(w[1]);
+    Result.Torque := ParseNum(w[2]);
+    Result.Vm := ParseNum(w[3]);
+    Result.Im := ParseNum(w[4]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetMotorPars(w: TStringList): TMotorPars;
+begin
+  try
+    Result.Ri := ParseNum(w[0]);
+    Result.Li := ParseNum(w[1]);
+    Result.Ki := ParseNum(w[2]);
+    Result.Vmax := ParseNum(w[3]);
+    Result.Imax := ParseNum(w[4]);
+    Result.GearRatio := ParseNum(w[5]);
+    Result.simple := w[6] = '1';
+    Result.active := w[7] = '1';
+  finally
+    w.Free;
+  end;
+end;
+
+function RetControllerPars(w: TStringList): TMotorControllerPars;
+begin
+  try
+    Result.Ki := ParseNum(w[0]);
+    Result.Kd := ParseNum(w[1]);
+    Result.Kp := ParseNum(w[2]);
+    Result.Kf := ParseNum(w[3]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetFrictionDef(w: TStringList): TFrictionDef;
+begin
+  try
+    Result.Bv := ParseNum(w[0]);
+    Result.Fc := ParseNum(w[1]);
+    Result.CoulombLimit := ParseNum(w[2]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetAxisPoint(w: TStringList): TAxisPoint;
+begin
+  try
+    Result.pos := ParseNum(w[0]);
+    Result.speed := ParseNum(w[1]);
+    Result.final_time := ParseNum(w[2]);
+  finally
+    w.Free;
+  end;
+end;
+
+function RetGridPoint(w: TStringList): TPoint;
+begin
+  try
+    Result.X := StrToInt(w[0]);
+    Result.Y := StrToInt(w[1]);
+  finally
+    w.Free;
+  end;
+end;
+
+function Bool(b: Boolean): string;
+begin
+  if b then
+    Result := '1'
+  else
+    Result := '0';
+end;
+
+// Records the script passes: their fields joined by ';', in SimTwo's order.
+function AxisStateWire(const s: TAxisState): string;
+begin
+  Result := Num(s.pos) + ';' + Num(s.vel) + ';' + Num(s.Torque) + ';' + Num(s.Vm) + ';' + Num(s.Im);
+end;
+
+function MotorParsWire(const m: TMotorPars): string;
+begin
+  Result := Num(m.Ri) + ';' + Num(m.Li) + ';' + Num(m.Ki) + ';' + Num(m.Vmax) + ';' +
+    Num(m.Imax) + ';' + Num(m.GearRatio) + ';' + Bool(m.simple) + ';' + Bool(m.active);
+end;
+
+function AxisPointWire(const p: TAxisPoint): string;
+begin
+  Result := Num(p.pos) + ';' + Num(p.speed) + ';' + Num(p.final_time);
+end;
+
+{ --- the sim's functions ------------------------------------------------------------------ }
+
+procedure SetRobotPos(R: LongInt; x: Double; y: Double; z: Double; teta: Double);
+begin
+  CallProc('SetRobotPos', [R, x, y, z, teta]);
+end;
 
 function GetRobotIndex(ID: string): LongInt;
-var
-  r: LongInt;
 begin
-  Result := -1;
-  for r := 0 to robotCount - 1 do
-    if SameText(robots[r].name, ID) then
-      Exit(r);
+  Result := RetI(Call('GetRobotIndex', [ID]));
 end;
 
 function GetRobotPos2D(R: LongInt): TState2D;
 begin
-  Result := robots[Robot('GetRobotPos2D', R)].pose;
-end;
-
-function GetRobotX(R: LongInt): Double;
-begin
-  Result := robots[Robot('GetRobotX', R)].pose.x;
-end;
-
-function GetRobotY(R: LongInt): Double;
-begin
-  Result := robots[Robot('GetRobotY', R)].pose.y;
-end;
-
-function GetRobotTheta(R: LongInt): Double;
-begin
-  Result := robots[Robot('GetRobotTheta', R)].pose.angle;
+  Result := RetState2D(Call('GetRobotPos2D', [R]));
 end;
 
 function GetRobotVel2D(R: LongInt): TState2D;
 begin
-  Result := robots[Robot('GetRobotVel2D', R)].vel;
+  Result := RetState2D(Call('GetRobotVel2D', [R]));
+end;
+
+function GetRobotCenterOfMass(R: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetRobotCenterOfMass', [R]));
+end;
+
+function GetSolidIndex(R: LongInt; ID: string): LongInt;
+begin
+  Result := RetI(Call('GetSolidIndex', [R, ID]));
+end;
+
+procedure SetSolidMass(R: LongInt; i: LongInt; nmass: Double);
+begin
+  CallProc('SetSolidMass', [R, i, nmass]);
+end;
+
+function GetSolidMass(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidMass', [R, i]));
+end;
+
+function GetSolidCenterOfMass(R: LongInt; i: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetSolidCenterOfMass', [R, i]));
+end;
+
+procedure SetSolidPos(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetSolidPos', [R, i, x, y, z]);
+end;
+
+procedure SetSolidPosMat(R: LongInt; i: LongInt; const P: Matrix);
+begin
+  CallProc('SetSolidPosMat', [R, i, MatrixToWire(P)]);
+end;
+
+procedure SetSolidRotationMat(R: LongInt; i: LongInt; const Rot: Matrix);
+begin
+  CallProc('SetSolidRotationMat', [R, i, MatrixToWire(Rot)]);
+end;
+
+procedure SetSolidLinearVel(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetSolidLinearVel', [R, i, x, y, z]);
+end;
+
+procedure SetSolidAngularVel(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetSolidAngularVel', [R, i, x, y, z]);
+end;
+
+function GetSolidPos(R: LongInt; i: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetSolidPos', [R, i]));
+end;
+
+function GetSolidLinearVel(R: LongInt; i: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetSolidLinearVel', [R, i]));
+end;
+
+function GetSolidPosMat(R: LongInt; i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetSolidPosMat', [R, i]));
+end;
+
+function GetSolidLinearVelMat(R: LongInt; i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetSolidLinearVelMat', [R, i]));
+end;
+
+function GetSolidRotMat(R: LongInt; i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetSolidRotMat', [R, i]));
+end;
+
+function GetSolidAgularVelMat(R: LongInt; i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetSolidAgularVelMat', [R, i]));
+end;
+
+function GetSolidTag(R: LongInt; i: LongInt): string;
+begin
+  Result := RetS(Call('GetSolidTag', [R, i]));
+end;
+
+procedure SetSolidTag(R: LongInt; i: LongInt; newTag: string);
+begin
+  CallProc('SetSolidTag', [R, i, newTag]);
+end;
+
+function GetShellTag(R: LongInt; i: LongInt): string;
+begin
+  Result := RetS(Call('GetShellTag', [R, i]));
+end;
+
+procedure SetShellTag(R: LongInt; i: LongInt; newTag: string);
+begin
+  CallProc('SetShellTag', [R, i, newTag]);
+end;
+
+function GetRobotX(R: LongInt): Double;
+begin
+  Result := RetD(Call('GetRobotX', [R]));
+end;
+
+function GetRobotY(R: LongInt): Double;
+begin
+  Result := RetD(Call('GetRobotY', [R]));
+end;
+
+function GetRobotTheta(R: LongInt): Double;
+begin
+  Result := RetD(Call('GetRobotTheta', [R]));
 end;
 
 function GetRobotVx(R: LongInt): Double;
 begin
-  Result := robots[Robot('GetRobotVx', R)].vel.x;
+  Result := RetD(Call('GetRobotVx', [R]));
 end;
 
 function GetRobotVy(R: LongInt): Double;
 begin
-  Result := robots[Robot('GetRobotVy', R)].vel.y;
+  Result := RetD(Call('GetRobotVy', [R]));
 end;
 
 function GetRobotW(R: LongInt): Double;
 begin
-  Result := robots[Robot('GetRobotW', R)].vel.angle;
+  Result := RetD(Call('GetRobotW', [R]));
 end;
 
-procedure SetRobotPos(R: LongInt; x: Double; y: Double; z: Double; teta: Double);
+function GetSolidX(R: LongInt; i: LongInt): Double;
 begin
-  Robot('SetRobotPos', R);
-  // The sim moves the robot before the next physics step; GetRobotPos2D keeps this call's pose.
-  reply.Add(Format('setpos %d %s %s %s %s', [R, Num(x), Num(y), Num(z), Num(teta)]));
+  Result := RetD(Call('GetSolidX', [R, i]));
 end;
+
+function GetSolidY(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidY', [R, i]));
+end;
+
+function GetSolidZ(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidZ', [R, i]));
+end;
+
+function GetSolidTheta(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidTheta', [R, i]));
+end;
+
+function GetSolidVx(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidVx', [R, i]));
+end;
+
+function GetSolidVy(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidVy', [R, i]));
+end;
+
+function GetSolidVz(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSolidVz', [R, i]));
+end;
+
+function GetSolidColor(R: LongInt; i: LongInt): TRGBAColor;
+begin
+  Result := RetRGBA(Call('GetSolidColor', [R, i]));
+end;
+
+procedure SetSolidColor(R: LongInt; I: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetSolidColor', [R, I, Red, Green, Blue]);
+end;
+
+procedure SetSolidSurfaceFriction(R: LongInt; i: LongInt; mu: Double; mu2: Double);
+begin
+  CallProc('SetSolidSurfaceFriction', [R, i, mu, mu2]);
+end;
+
+procedure SetSolidForce(R: LongInt; i: LongInt; Fx: Double; Fy: Double; Fz: Double);
+begin
+  CallProc('SetSolidForce', [R, i, Fx, Fy, Fz]);
+end;
+
+function GetSolidSize(R: LongInt; i: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetSolidSize', [R, i]));
+end;
+
+procedure SetSolidSize(R: LongInt; i: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetSolidSize', [R, i, x, y, z]);
+end;
+
+function GetGlobalSensorIndex(ID: string): LongInt;
+begin
+  Result := RetI(Call('GetGlobalSensorIndex', [ID]));
+end;
+
+function GetGlobalSensorVal(i: LongInt): Double;
+begin
+  Result := RetD(Call('GetGlobalSensorVal', [i]));
+end;
+
+function GetGlobalSensorValues(i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetGlobalSensorValues', [i]));
+end;
+
+procedure SetGlobalSensorVin(i: LongInt; Vin: Byte);
+begin
+  CallProc('SetGlobalSensorVin', [i, Vin]);
+end;
+
+procedure SetSensorVin(R: LongInt; i: LongInt; Vin: Byte);
+begin
+  CallProc('SetSensorVin', [R, i, Vin]);
+end;
+
+function GetSensorIndex(R: LongInt; ID: string): LongInt;
+begin
+  Result := RetI(Call('GetSensorIndex', [R, ID]));
+end;
+
+function GetSensorVal(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetSensorVal', [R, i]));
+end;
+
+procedure SetSensorColor(R: LongInt; i: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetSensorColor', [R, i, Red, Green, Blue]);
+end;
+
+function GetSensorValues(R: LongInt; i: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetSensorValues', [R, i]));
+end;
+
+function GetThingIndex(ID: string): LongInt;
+begin
+  Result := RetI(Call('GetThingIndex', [ID]));
+end;
+
+function GetThingsCount(): LongInt;
+begin
+  Result := RetI(Call('GetThingsCount', []));
+end;
+
+function GetThingColor(T: LongInt; c: LongInt): TRGBAColor;
+begin
+  Result := RetRGBA(Call('GetThingColor', [T, c]));
+end;
+
+procedure SetThingColor(T: LongInt; c: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetThingColor', [T, c, Red, Green, Blue]);
+end;
+
+function GetThingPos(T: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetThingPos', [T]));
+end;
+
+procedure SetThingPos(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetThingPos', [T, x, y, z]);
+end;
+
+function GetThingRotMat(T: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetThingRotMat', [T]));
+end;
+
+procedure SetThingRotationMat(T: LongInt; const Rot: Matrix);
+begin
+  CallProc('SetThingRotationMat', [T, MatrixToWire(Rot)]);
+end;
+
+function GetThingAgularVelMat(T: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetThingAgularVelMat', [T]));
+end;
+
+function GetThingSize(T: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetThingSize', [T]));
+end;
+
+procedure SetThingSize(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetThingSize', [T, x, y, z]);
+end;
+
+function AddThingBox(ID: string; mass: Double; posx: Double; posY: Double; posZ: Double; sizeX: Double; sizeY: Double; sizeZ: Double; rgb24: LongInt): LongInt;
+begin
+  Result := RetI(Call('AddThingBox', [ID, mass, posx, posY, posZ, sizeX, sizeY, sizeZ, rgb24]));
+end;
+
+function AddThingSphere(ID: string; mass: Double; posX: Double; posY: Double; posZ: Double; radius: Double; rgb24: LongInt): LongInt;
+begin
+  Result := RetI(Call('AddThingSphere', [ID, mass, posX, posY, posZ, radius, rgb24]));
+end;
+
+function AddThingCylinder(ID: string; mass: Double; posx: Double; posY: Double; posZ: Double; radius: Double; len: Double; rgb24: LongInt): LongInt;
+begin
+  Result := RetI(Call('AddThingCylinder', [ID, mass, posx, posY, posZ, radius, len, rgb24]));
+end;
+
+function DeleteThing(ID: string): LongInt;
+begin
+  Result := RetI(Call('DeleteThing', [ID]));
+end;
+
+procedure MeshThing(ID: string; MeshFile: string; MeshShadowFile: string; MeshScale: Double; MeshCastsShadows: Boolean);
+begin
+  CallProc('MeshThing', [ID, MeshFile, MeshShadowFile, MeshScale, MeshCastsShadows]);
+end;
+
+procedure SetThingForce(T: LongInt; Fx: Double; Fy: Double; Fz: Double);
+begin
+  CallProc('SetThingForce', [T, Fx, Fy, Fz]);
+end;
+
+procedure SetThingForceAtRelPos(T: LongInt; Fx: Double; Fy: Double; Fz: Double; Px: Double; Py: Double; Pz: Double);
+begin
+  CallProc('SetThingForceAtRelPos', [T, Fx, Fy, Fz, Px, Py, Pz]);
+end;
+
+procedure SetThingRelForce(T: LongInt; Fx: Double; Fy: Double; Fz: Double);
+begin
+  CallProc('SetThingRelForce', [T, Fx, Fy, Fz]);
+end;
+
+procedure SetThingRelForceAtRelPos(T: LongInt; Fx: Double; Fy: Double; Fz: Double; Px: Double; Py: Double; Pz: Double);
+begin
+  CallProc('SetThingRelForceAtRelPos', [T, Fx, Fy, Fz, Px, Py, Pz]);
+end;
+
+procedure SetThingSurfaceMu(T: LongInt; mu: Double; mu2: Double);
+begin
+  CallProc('SetThingSurfaceMu', [T, mu, mu2]);
+end;
+
+function GetThingSpeed(T: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetThingSpeed', [T]));
+end;
+
+procedure SetThingSpeed(T: LongInt; vx: Double; vy: Double; vz: Double);
+begin
+  CallProc('SetThingSpeed', [T, vx, vy, vz]);
+end;
+
+procedure SetThingLinearVel(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetThingLinearVel', [T, x, y, z]);
+end;
+
+procedure SetThingAngularVel(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetThingAngularVel', [T, x, y, z]);
+end;
+
+function GetThingAngularVel(T: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetThingAngularVel', [T]));
+end;
+
+procedure ClearThings();
+begin
+  CallProc('ClearThings', []);
+end;
+
+function GetShellPos(R: LongInt; i: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetShellPos', [R, i]));
+end;
+
+procedure SetShellColor(R: LongInt; i: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetShellColor', [R, i, Red, Green, Blue]);
+end;
+
+function GetShellColor(R: LongInt; i: LongInt): TRGBAColor;
+begin
+  Result := RetRGBA(Call('GetShellColor', [R, i]));
+end;
+
+function GetObstacleIndex(ID: string): LongInt;
+begin
+  Result := RetI(Call('GetObstacleIndex', [ID]));
+end;
+
+procedure SetObstacleColor(I: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetObstacleColor', [I, Red, Green, Blue]);
+end;
+
+function GetObstacleColor(I: LongInt): TRGBAColor;
+begin
+  Result := RetRGBA(Call('GetObstacleColor', [I]));
+end;
+
+function GetObstaclePos(T: LongInt): TPoint3D;
+begin
+  Result := RetPoint3D(Call('GetObstaclePos', [T]));
+end;
+
+procedure SetObstaclePos(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('SetObstaclePos', [T, x, y, z]);
+end;
+
+function GetObstacleRotMat(T: LongInt): Matrix;
+begin
+  Result := RetM(Call('GetObstacleRotMat', [T]));
+end;
+
+procedure SetObstacleRotationMat(T: LongInt; const Rot: Matrix);
+begin
+  CallProc('SetObstacleRotationMat', [T, MatrixToWire(Rot)]);
+end;
+
+function AddOBstacleBox(ID: string; posx: Double; posY: Double; posZ: Double; sizeX: Double; sizeY: Double; sizeZ: Double; rgb24: LongInt): LongInt;
+begin
+  Result := RetI(Call('AddOBstacleBox', [ID, posx, posY, posZ, sizeX, sizeY, sizeZ, rgb24]));
+end;
+
+function DeleteObstacle(ID: string): LongInt;
+begin
+  Result := RetI(Call('DeleteObstacle', [ID]));
+end;
+
+procedure ClearObstacles();
+begin
+  CallProc('ClearObstacles', []);
+end;
+
+function GetAxisOdo(R: LongInt; i: LongInt): LongInt;
+begin
+  Result := RetI(Call('GetAxisOdo', [R, i]));
+end;
+
+function GetAxisState(R: LongInt; i: LongInt): TAxisState;
+begin
+  Result := RetAxisState(Call('GetAxisState', [R, i]));
+end;
+
+function GetAxisPos(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisPos', [R, i]));
+end;
+
+function GetAxisSpeed(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisSpeed', [R, i]));
+end;
+
+function GetAxisTorque(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisTorque', [R, i]));
+end;
+
+function GetAxisI(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisI', [R, i]));
+end;
+
+function GetAxisU(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisU', [R, i]));
+end;
+
+function GetAxisUIPower(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisUIPower', [R, i]));
+end;
+
+function GetAxisTWPower(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisTWPower', [R, i]));
+end;
+
+function GetAxisStateRef(R: LongInt; i: LongInt): TAxisState;
+begin
+  Result := RetAxisState(Call('GetAxisStateRef', [R, i]));
+end;
+
+function GetAxisPosRef(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisPosRef', [R, i]));
+end;
+
+function GetAxisSpeedRef(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisSpeedRef', [R, i]));
+end;
+
+function GetAxisMotorSpeed(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisMotorSpeed', [R, i]));
+end;
+
+function GetAxisMotorPos(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisMotorPos', [R, i]));
+end;
+
+function GetAxisMotorPosDeg(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisMotorPosDeg', [R, i]));
+end;
+
+function GetAxisEnergy(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisEnergy', [R, i]));
+end;
+
+procedure ResetAxisEnergy(R: LongInt; i: LongInt);
+begin
+  CallProc('ResetAxisEnergy', [R, i]);
+end;
+
+procedure SetMotorPars(R: LongInt; i: LongInt; const aMotorPars: TMotorPars);
+begin
+  CallProc('SetMotorPars', [R, i, MotorParsWire(aMotorPars)]);
+end;
+
+function GetMotorPars(R: LongInt; i: LongInt): TMotorPars;
+begin
+  Result := RetMotorPars(Call('GetMotorPars', [R, i]));
+end;
+
+procedure SetMotorControllerPars(R: LongInt; i: LongInt; nKi: Double; nKd: Double; nKp: Double; nKf: Double);
+begin
+  CallProc('SetMotorControllerPars', [R, i, nKi, nKd, nKp, nKf]);
+end;
+
+function GetMotorControllerPars(R: LongInt; i: LongInt): TMotorControllerPars;
+begin
+  Result := RetControllerPars(Call('GetMotorControllerPars', [R, i]));
+end;
+
+procedure SetMotorControllerMode(R: LongInt; i: LongInt; newMode: string);
+begin
+  CallProc('SetMotorControllerMode', [R, i, newMode]);
+end;
+
+function GetMotorControllerMode(R: LongInt; i: LongInt): string;
+begin
+  Result := RetS(Call('GetMotorControllerMode', [R, i]));
+end;
+
+procedure SetMotorControllerState(R: LongInt; i: LongInt; newState: Boolean);
+begin
+  CallProc('SetMotorControllerState', [R, i, newState]);
+end;
+
+function GetMotorControllerState(R: LongInt; i: LongInt): Boolean;
+begin
+  Result := RetB(Call('GetMotorControllerState', [R, i]));
+end;
+
+procedure SetMotorActive(R: LongInt; i: LongInt; nState: Boolean);
+begin
+  CallProc('SetMotorActive', [R, i, nState]);
+end;
+
+function IsMotorActive(R: LongInt; i: LongInt): Boolean;
+begin
+  Result := RetB(Call('IsMotorActive', [R, i]));
+end;
+
+procedure SetFrictionDef(R: LongInt; i: LongInt; nBv: Double; nFc: Double; nCoulombLimit: Double);
+begin
+  CallProc('SetFrictionDef', [R, i, nBv, nFc, nCoulombLimit]);
+end;
+
+function GetFrictionDef(R: LongInt; i: LongInt): TFrictionDef;
+begin
+  Result := RetFrictionDef(Call('GetFrictionDef', [R, i]));
+end;
+
+procedure SetBeltSpeed(R: LongInt; i: LongInt; nSpeed: Double);
+begin
+  CallProc('SetBeltSpeed', [R, i, nSpeed]);
+end;
+
+function GetBeltSpeed(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetBeltSpeed', [R, i]));
+end;
+
+procedure SetAxisSpring(R: LongInt; i: LongInt; k: Double; ZeroPos: Double);
+begin
+  CallProc('SetAxisSpring', [R, i, k, ZeroPos]);
+end;
+
+procedure SetAxisStateRef(R: LongInt; i: LongInt; const aState: TAxisState);
+begin
+  CallProc('SetAxisStateRef', [R, i, AxisStateWire(aState)]);
+end;
+
+procedure SetAxisPosRef(R: LongInt; i: LongInt; aPos: Double);
+begin
+  CallProc('SetAxisPosRef', [R, i, aPos]);
+end;
+
+procedure SetAxisSpeedRef(R: LongInt; i: LongInt; aSpeed: Double);
+begin
+  CallProc('SetAxisSpeedRef', [R, i, aSpeed]);
+end;
+
+procedure SetAxisVoltageRef(R: LongInt; i: LongInt; aVoltage: Double);
+begin
+  CallProc('SetAxisVoltageRef', [R, i, aVoltage]);
+end;
+
+procedure SetAxisTorqueRef(R: LongInt; i: LongInt; aTorque: Double);
+begin
+  CallProc('SetAxisTorqueRef', [R, i, aTorque]);
+end;
+
+function GetAxisPosDeg(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisPosDeg', [R, i]));
+end;
+
+function GetAxisSpeedDeg(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisSpeedDeg', [R, i]));
+end;
+
+function GetAxisPosRefDeg(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisPosRefDeg', [R, i]));
+end;
+
+function GetAxisSpeedRefDeg(R: LongInt; i: LongInt): Double;
+begin
+  Result := RetD(Call('GetAxisSpeedRefDeg', [R, i]));
+end;
+
+function GetAxisIndex(R: LongInt; ID: string; i: LongInt): LongInt;
+begin
+  Result := RetI(Call('GetAxisIndex', [R, ID, i]));
+end;
+
+procedure LoadJointWayPoints(r: LongInt; JointPointsFileName: string);
+begin
+  CallProc('LoadJointWayPoints', [r, JointPointsFileName]);
+end;
+
+procedure SaveJointWayPoints(r: LongInt; JointPointsFileName: string);
+begin
+  CallProc('SaveJointWayPoints', [r, JointPointsFileName]);
+end;
+
+function CountJointWayPoints(R: LongInt; i: LongInt): LongInt;
+begin
+  Result := RetI(Call('CountJointWayPoints', [R, i]));
+end;
+
+function GetJointWayPoint(R: LongInt; i: LongInt; idx: LongInt): TAxisPoint;
+begin
+  Result := RetAxisPoint(Call('GetJointWayPoint', [R, i, idx]));
+end;
+
+procedure SetJointWayPoint(R: LongInt; i: LongInt; idx: LongInt; apos: Double; aspeed: Double; atime: Double);
+begin
+  CallProc('SetJointWayPoint', [R, i, idx, apos, aspeed, atime]);
+end;
+
+function GetAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt): TAxisPoint;
+begin
+  Result := RetAxisPoint(Call('GetAxisTrajPoint', [R, i, idx]));
+end;
+
+procedure SetAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt; const LP: TAxisPoint);
+begin
+  CallProc('SetAxisTrajPoint', [R, i, idx, AxisPointWire(LP)]);
+end;
+
+procedure AddAxisTrajPoint(R: LongInt; i: LongInt; const LP: TAxisPoint);
+begin
+  CallProc('AddAxisTrajPoint', [R, i, AxisPointWire(LP)]);
+end;
+
+procedure DelAxisTrajPoint(R: LongInt; i: LongInt; idx: LongInt);
+begin
+  CallProc('DelAxisTrajPoint', [R, i, idx]);
+end;
+
+function CountAxisTrajPoints(R: LongInt; i: LongInt): LongInt;
+begin
+  Result := RetI(Call('CountAxisTrajPoints', [R, i]));
+end;
+
+procedure ClearAxisTrajPoints(R: LongInt; i: LongInt);
+begin
+  CallProc('ClearAxisTrajPoints', [R, i]);
+end;
+
+procedure SetTrailColor(T: LongInt; Red: Byte; Green: Byte; Blue: Byte);
+begin
+  CallProc('SetTrailColor', [T, Red, Green, Blue]);
+end;
+
+procedure AddTrailNode(T: LongInt; x: Double; y: Double; z: Double);
+begin
+  CallProc('AddTrailNode', [T, x, y, z]);
+end;
+
+procedure DelTrailNode(T: LongInt);
+begin
+  CallProc('DelTrailNode', [T]);
+end;
+
+procedure ClearTrail(T: LongInt);
+begin
+  CallProc('ClearTrail', [T]);
+end;
+
+function KeyPressed(k: LongInt): Boolean;
+begin
+  Result := RetB(Call('KeyPressed', [k]));
+end;
+
+procedure ClearAStarMap();
+begin
+  CallProc('ClearAStarMap', []);
+end;
+
+procedure SetupAStarMap(xi: LongInt; yi: LongInt; xt: LongInt; yt: LongInt; nEucliDistK: Double);
+begin
+  CallProc('SetupAStarMap', [xi, yi, xt, yt, nEucliDistK]);
+end;
+
+procedure AddAStarObstacleCircle(xc: Double; yc: Double; r: Double);
+begin
+  CallProc('AddAStarObstacleCircle', [xc, yc, r]);
+end;
+
+procedure AddAStarObstacleRect(xi: Double; yi: Double; xf: Double; yf: Double);
+begin
+  CallProc('AddAStarObstacleRect', [xi, yi, xf, yf]);
+end;
+
+procedure CalcAStarPath();
+begin
+  CallProc('CalcAStarPath', []);
+end;
+
+function GetAStarPathPoint(i: LongInt): TPoint;
+begin
+  Result := RetGridPoint(Call('GetAStarPathPoint', [i]));
+end;
+
+function GetAStarPathCount(): LongInt;
+begin
+  Result := RetI(Call('GetAStarPathCount', []));
+end;
+
+procedure ChartSeriesAddXY(ChartIndex: LongInt; SeriesIndex: LongInt; X: Double; Y: Double);
+begin
+  CallProc('ChartSeriesAddXY', [ChartIndex, SeriesIndex, X, Y]);
+end;
+
+procedure ChartSeriesClear(ChartIndex: LongInt; SeriesIndex: LongInt);
+begin
+  CallProc('ChartSeriesClear', [ChartIndex, SeriesIndex]);
+end;
+
+procedure ChartSetAxisMinMax(ChartIndex: LongInt; Xmin: Double; Xmax: Double; Ymin: Double; Ymax: Double);
+begin
+  CallProc('ChartSetAxisMinMax', [ChartIndex, Xmin, Xmax, Ymin, Ymax]);
+end;
+
+procedure ChartSeriesSetColor(ChartIndex: LongInt; SeriesIndex: LongInt; newColor: LongInt);
+begin
+  CallProc('ChartSeriesSetColor', [ChartIndex, SeriesIndex, newColor]);
+end;
+
+function ChartSeriesGetCount(ChartIndex: LongInt): LongInt;
+begin
+  Result := RetI(Call('ChartSeriesGetCount', [ChartIndex]));
+end;
+
+procedure ChartSeriesSetCount(ChartIndex: LongInt; SeriesCount: LongInt);
+begin
+  CallProc('ChartSeriesSetCount', [ChartIndex, SeriesCount]);
+end;
+
+function ChartSeriesCreate(ChartIndex: LongInt): LongInt;
+begin
+  Result := RetI(Call('ChartSeriesCreate', [ChartIndex]));
+end;
+
+procedure ChartSeriesDeleteAll(ChartIndex: LongInt);
+begin
+  CallProc('ChartSeriesDeleteAll', [ChartIndex]);
+end;
+
+function ReadComPort(): string;
+begin
+  Result := RetS(Call('ReadComPort', []));
+end;
+
+procedure WriteComPort(s: string);
+begin
+  CallProc('WriteComPort', [s]);
+end;
+
+procedure SetRCValue(r: LongInt; c: LongInt; s: string);
+begin
+  CallProc('SetRCValue', [r, c, s]);
+end;
+
+function GetRCValue(r: LongInt; c: LongInt): Double;
+begin
+  Result := RetD(Call('GetRCValue', [r, c]));
+end;
+
+function GetRCText(r: LongInt; c: LongInt): string;
+begin
+  Result := RetS(Call('GetRCText', [r, c]));
+end;
+
+function RCButtonPressed(r: LongInt; c: LongInt): Boolean;
+begin
+  Result := RetB(Call('RCButtonPressed', [r, c]));
+end;
+
+function RangeToMatrix(r: LongInt; c: LongInt; rows: LongInt; cols: LongInt): Matrix;
+begin
+  Result := RetM(Call('RangeToMatrix', [r, c, rows, cols]));
+end;
+
+procedure MatrixToRange(r: LongInt; c: LongInt; const M: Matrix);
+begin
+  CallProc('MatrixToRange', [r, c, MatrixToWire(M)]);
+end;
+
+procedure MatrixToRangeF(r: LongInt; c: LongInt; const M: Matrix; FormatString: string);
+begin
+  CallProc('MatrixToRangeF', [r, c, MatrixToWire(M), FormatString]);
+end;
+
+procedure ClearButtons();
+begin
+  CallProc('ClearButtons', []);
+end;
+
+procedure RefreshSheets();
+begin
+  CallProc('RefreshSheets', []);
+end;
+
+procedure CloseSimTwo();
+begin
+  CallProc('CloseSimTwo', []);
+end;
+
+procedure SetRCBackColor(r: LongInt; c: LongInt; newColor: LongInt);
+begin
+  CallProc('SetRCBackColor', [r, c, newColor]);
+end;
+
+function getModbusCoil(bit_addr: LongInt): Boolean;
+begin
+  Result := RetB(Call('getModbusCoil', [bit_addr]));
+end;
+
+function getModbusInput(bit_addr: LongInt): Boolean;
+begin
+  Result := RetB(Call('getModbusInput', [bit_addr]));
+end;
+
+procedure setModbusCoil(bit_addr: LongInt; new_state: Boolean);
+begin
+  CallProc('setModbusCoil', [bit_addr, new_state]);
+end;
+
+procedure setModbusInput(bit_addr: LongInt; new_state: Boolean);
+begin
+  CallProc('setModbusInput', [bit_addr, new_state]);
+end;
+
+function GetCameraPixel(X: LongInt; Y: LongInt): TRGBAColor;
+begin
+  Result := RetRGBA(Call('GetCameraPixel', [X, Y]));
+end;
+
+{ --- the host's own ------------------------------------------------------------------------ }
 
 function GetSceneConstant(constantName: string; defaultValue: Double): Double;
 var
@@ -231,74 +1509,6 @@ begin
     Result := StrToFloat(constValues[i]);
 end;
 
-{ --- axes -------------------------------------------------------------------------------------- }
-
-function GetAxisIndex(R: LongInt; ID: string; i: LongInt): LongInt;
-var
-  a: LongInt;
-begin
-  Result := -1;
-  Robot('GetAxisIndex', R);
-  for a := 0 to robots[R].axisCount - 1 do
-    if SameText(robots[R].axes[a].name, ID) and (robots[R].axes[a].part = i) then
-      Exit(a);
-end;
-
-procedure SetAxisVoltageRef(R: LongInt; i: LongInt; aVoltage: Double);
-begin
-  with robots[R].axes[Axis('SetAxisVoltageRef', R, i)] do
-  begin
-    voltsRef := aVoltage;
-    voltsSet := True;
-  end;
-end;
-
-procedure SetAxisTorqueRef(R: LongInt; i: LongInt; aTorque: Double);
-begin
-  with robots[R].axes[Axis('SetAxisTorqueRef', R, i)] do
-  begin
-    torqueRef := aTorque;
-    torqueSet := True;
-  end;
-end;
-
-function GetAxisOdo(R: LongInt; i: LongInt): LongInt;
-begin
-  Result := robots[R].axes[Axis('GetAxisOdo', R, i)].odo;
-end;
-
-function GetAxisPos(R: LongInt; i: LongInt): Double;
-begin
-  Result := robots[R].axes[Axis('GetAxisPos', R, i)].pos;
-end;
-
-function GetAxisSpeed(R: LongInt; i: LongInt): Double;
-begin
-  Result := robots[R].axes[Axis('GetAxisSpeed', R, i)].speed;
-end;
-
-function GetAxisPosDeg(R: LongInt; i: LongInt): Double;
-begin
-  Result := RadToDeg(robots[R].axes[Axis('GetAxisPosDeg', R, i)].pos);
-end;
-
-function GetAxisSpeedDeg(R: LongInt; i: LongInt): Double;
-begin
-  Result := RadToDeg(robots[R].axes[Axis('GetAxisSpeedDeg', R, i)].speed);
-end;
-
-function GetAxisI(R: LongInt; i: LongInt): Double;
-begin
-  Result := robots[R].axes[Axis('GetAxisI', R, i)].current;
-end;
-
-function GetAxisU(R: LongInt; i: LongInt): Double;
-begin
-  Result := robots[R].axes[Axis('GetAxisU', R, i)].volts;
-end;
-
-{ --- utilities --------------------------------------------------------------------------------- }
-
 function ScriptPeriod: Double;
 begin
   Result := period;
@@ -309,71 +1519,10 @@ begin
   reply.Add('log ' + Hex(S));
 end;
 
-function KeyPressed(k: LongInt): Boolean;
-begin
-  Result := False;  // no keyboard in a headless run
-end;
-
 function GetTickCount: LongWord;
 begin
   // Simulated milliseconds, so that runs repeat; SimTwo gives the wall clock's.
   Result := Round(calls * period * 1000);
-end;
-
-function NormalizeAngle(ang: Double): Double;
-const
-  PiD: Double = 3.141592653589793;  // Pi in Double: FPC's Pi is Extended
-begin
-  Result := ang;
-  while Result > PiD do
-    Result := Result - 2 * PiD;
-  while Result <= -PiD do
-    Result := Result + 2 * PiD;
-end;
-
-function DiffAngle(a1: Double; a2: Double): Double;
-begin
-  Result := NormalizeAngle(a1 - a2);
-end;
-
-function ATan2(y: Double; x: Double): Double;
-begin
-  Result := ArcTan2(y, x);
-end;
-
-function Sat(a: Double; limit: Double): Double;
-begin
-  if a > limit then
-    Result := limit
-  else if a < -limit then
-    Result := -limit
-  else
-    Result := a;
-end;
-
-function Dist(x: Double; y: Double): Double;
-begin
-  Result := Sqrt(x * x + y * y);
-end;
-
-function Sign(a: Double): Double;
-begin
-  if a > 0 then
-    Result := 1
-  else if a < 0 then
-    Result := -1
-  else
-    Result := 0;
-end;
-
-function Deg(angle: Double): Double;
-begin
-  Result := RadToDeg(angle);
-end;
-
-function Rad(angle: Double): Double;
-begin
-  Result := DegToRad(angle);
 end;
 
 function random01: Double;
@@ -541,35 +1690,11 @@ end;
 
 { --- the lock-step loop ------------------------------------------------------------------------ }
 
-function Words(const line: string): TStringList;
-begin
-  Result := TStringList.Create;
-  Result.Delimiter := ' ';
-  Result.StrictDelimiter := True;
-  Result.DelimitedText := line;
-end;
-
-function NumAt(w: TStringList; i: LongInt): Double;
-begin
-  Result := StrToFloat(w[i]);
-end;
-
-function IntAt(w: TStringList; idx: LongInt): LongInt;
-begin
-  Result := StrToInt(w[idx]);
-end;
-
-procedure Send(const line: string);
-begin
-  System.WriteLn(Output, line);
-end;
-
-{ The set-up block: period, robots, axes, constants, socket; ends with "go". }
+{ The set-up block: period, physics step, seed, socket, constants; ends with "go". }
 procedure ReadSetup;
 var
   line: string;
   w: TStringList;
-  r: LongInt;
   udpAddress: string;
   udpPort: LongInt;
 begin
@@ -585,36 +1710,16 @@ begin
       if w[0] = 'go' then
         Break
       else if w[0] = 'period' then
-        period := NumAt(w, 1)
+        period := StrToFloat(w[1])
       else if w[0] = 'dt' then
-        physicsDt := NumAt(w, 1)
+        physicsDt := StrToFloat(w[1])
       else if w[0] = 'seed' then
-        RandSeed := IntAt(w, 1)
+        RandSeed := StrToInt(w[1])
       else if w[0] = 'udp' then
       begin
         udpAddress := w[1];
-        udpPort := IntAt(w, 2);
-        udpWaitMs := IntAt(w, 3);
-      end
-      else if w[0] = 'robot' then
-      begin
-        if robotCount = MaxRobots then
-          Fail('too many robots');
-        robots[robotCount].name := w[1];
-        robots[robotCount].axisCount := 0;
-        Inc(robotCount);
-      end
-      else if w[0] = 'axis' then
-      begin
-        r := IntAt(w, 1);
-        with robots[r] do
-        begin
-          if axisCount = MaxAxes then
-            Fail('too many axes');
-          axes[axisCount].name := w[2];
-          axes[axisCount].part := IntAt(w, 3);
-          Inc(axisCount);
-        end;
+        udpPort := StrToInt(w[2]);
+        udpWaitMs := StrToInt(w[3]);
       end
       else if w[0] = 'const' then
       begin
@@ -633,87 +1738,6 @@ begin
   Flush(Output);
 end;
 
-{ One "step" block: the state before this Control call; ends with "go". }
-procedure ReadState;
-var
-  line: string;
-  w: TStringList;
-  r, a: LongInt;
-begin
-  while not EOF(Input) do
-  begin
-    System.ReadLn(Input, line);
-    w := Words(line);
-    try
-      if w.Count = 0 then
-        Continue;
-      if w[0] = 'go' then
-        Exit
-      else if w[0] = 'pose' then
-        with robots[IntAt(w, 1)].pose do
-        begin
-          x := NumAt(w, 2);
-          y := NumAt(w, 3);
-          angle := NumAt(w, 4);
-        end
-      else if w[0] = 'vel' then
-        with robots[IntAt(w, 1)].vel do
-        begin
-          x := NumAt(w, 2);
-          y := NumAt(w, 3);
-          angle := NumAt(w, 4);
-        end
-      else if w[0] = 'axis' then
-      begin
-        r := IntAt(w, 1);
-        a := IntAt(w, 2);
-        with robots[r].axes[a] do
-        begin
-          pos := NumAt(w, 3);
-          speed := NumAt(w, 4);
-          odo := IntAt(w, 5);
-          current := NumAt(w, 6);
-          volts := NumAt(w, 7);
-        end;
-      end
-      else
-        Fail('step: unknown line "' + line + '"');
-    finally
-      w.Free;
-    end;
-  end;
-end;
-
-procedure ClearReferences;
-var
-  r, a: LongInt;
-begin
-  for r := 0 to robotCount - 1 do
-    for a := 0 to robots[r].axisCount - 1 do
-      with robots[r].axes[a] do
-      begin
-        voltsRef := 0;
-        torqueRef := 0;
-        voltsSet := False;
-        torqueSet := False;
-      end;
-end;
-
-procedure SendReferences;
-var
-  r, a: LongInt;
-begin
-  for r := 0 to robotCount - 1 do
-    for a := 0 to robots[r].axisCount - 1 do
-      with robots[r].axes[a] do
-      begin
-        if voltsSet then
-          Send(Format('volts %d %d %s', [r, a, Num(voltsRef)]));
-        if torqueSet then
-          Send(Format('torque %d %d %s', [r, a, Num(torqueRef)]));
-      end;
-end;
-
 procedure HostRun(Init, Control: TScriptProc);
 var
   line: string;
@@ -728,11 +1752,7 @@ begin
     ReadSetup;
   except
     on E: Exception do
-    begin
-      Send('fatal ' + Hex(E.Message));
-      Flush(Output);
-      Halt(1);
-    end;
+      LinkFatal(E.Message);
   end;
   stopped := False;
   sentLastCall := 0;
@@ -742,25 +1762,14 @@ begin
     if line = 'quit' then
       Break;
     if line <> 'step' then
-    begin
-      Send('fatal ' + Hex('expected "step", got "' + line + '"'));
-      Flush(Output);
-      Halt(1);
-    end;
+      LinkFatal('expected "step", got "' + line + '"');
     reply.Clear;
-    ClearReferences;
     sentThisCall := 0;
     try
-      ReadState;
       ReceiveBeforeCall;
     except
       on E: Exception do
-      begin
-        // the link's fault, not the script's
-        Send('fatal ' + Hex('step: ' + E.Message));
-        Flush(Output);
-        Halt(1);
-      end;
+        LinkFatal('step: ' + E.Message);  // the link's fault, not the script's
     end;
     try
       if not stopped then
@@ -783,8 +1792,6 @@ begin
     sentLastCall := sentThisCall;
     for j := 0 to reply.Count - 1 do
       Send(reply[j]);
-    if not stopped then
-      SendReferences;
     Send('done');
     Flush(Output);
   end;
