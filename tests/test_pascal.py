@@ -13,11 +13,10 @@ from pathlib import Path
 
 import pytest
 
-import scenes
 from pascal.build import INSTALL_HINT, SHIPPED, PascalError, compile_script, find_fpc
+from pascal.dispatch import Dispatcher
 from pascal.funclist import read_funclist, unknown_calls
-from pascal.lockstep import AxisReading, Host, RobotState
-from scenes import Pose2D
+from pascal.lockstep import Host, Outcome
 from simtwo_bridge.cli import main
 
 HOST_UNIT = Path(__file__).resolve().parents[1] / "pascal" / "host" / "simtwohost.pas"
@@ -37,15 +36,24 @@ def write_script(folder: Path, body: str, name: str = "control.pas") -> Path:
     return path
 
 
-def still(odo: int = 0) -> list[RobotState]:
-    """A state for the bundled scene's one robot: at the origin, two axes."""
-    axis = AxisReading(0.0, 0.0, odo, 0.0, 0.0)
-    return [RobotState(Pose2D(0.25, -0.5, 1.0), Pose2D(0.0, 0.0, 0.0), (axis, axis))]
-
-
-def open_host(binary: Path, scene: scenes.Scene, **kw) -> Host:
+def open_host(binary: Path, **kw) -> Host:
     kw.setdefault("udp", ("127.0.0.1", 0))
-    return Host(binary, scene, period=0.04, dt=0.001, **kw)
+    return Host(binary, period=0.04, dt=0.001, **kw)
+
+
+@pytest.fixture
+def sim(bundled):
+    from sim.simulator import Sim
+
+    with Sim(bundled, image_size=(64, 48)) as s:
+        yield s
+
+
+def control(host: Host, sim) -> Outcome:
+    """One script period of `sim` whose Control call is the host's."""
+    out = []
+    sim.step(lambda api: out.append(host.control(Dispatcher(api))))
+    return out[0]
 
 
 # --- compiling ------------------------------------------------------------------------------
@@ -100,52 +108,56 @@ begin
   SetAxisVoltageRef(0, 0, p.x * 10);
   if n = 1 then
     SetAxisVoltageRef(0, 1, GetSceneConstant('gain', 3) + GetAxisOdo(0, 1));
-  WriteLn(Format('%d %.3f %.3f %d %.2f', [n, ScriptPeriod(), Time,
-    GetAxisIndex(GetRobotIndex('agv'), 'RightAxis', 0), Deg(GetRobotTheta(0))]));
+  WriteLn(Format('%d %.3f %.3f %d %.4f', [n, ScriptPeriod(), Time,
+    GetAxisIndex(GetRobotIndex('AGV'), 'RightAxis', 0), GetRobotTheta(0)]));
   if n = 3 then
     SetAxisVoltageRef(0, 5, 1.0);  // there is no axis 5: SimTwo stops the script
 end;
 """
 
 
-def test_the_host_runs_control_once_per_step_with_simtwos_semantics(cache, tmp_path, bundled):
+def test_the_host_runs_control_once_per_step_with_simtwos_semantics(cache, tmp_path, sim):
     binary = compile_script(write_script(tmp_path, REFERENCES), cache)
-    with open_host(binary, bundled, constants={"GAIN": 2.5}, udp=None) as host:
-        first = host.control(still(odo=7))
-        assert first.log == ["initialized", "1 0.040 0.000 1 57.30"]
-        assert first.volts == {(0, 0): pytest.approx(2.5), (0, 1): pytest.approx(9.5)}
+    states = sim.physics.states[0]
+    with open_host(binary, constants={"GAIN": 2.5}, udp=None) as host:
+        x, theta = sim.pose().x, sim.pose().theta
+        first = control(host, sim)
+        assert first.log == ["initialized", f"1 0.040 0.000 1 {theta:.4f}"]
+        # the calls reached the sim: the references it applied for this period
+        assert states[0].volts_ref == pytest.approx(10 * x)
+        assert states[1].volts_ref == pytest.approx(2.5)
+        second = control(host, sim)
         # references are reset before every call: axis 1 was set in the first call only
-        second = host.control(still())
-        assert second.volts == {(0, 0): pytest.approx(2.5)}
-        assert second.log == ["2 0.040 0.001 1 57.30"]  # Time: calls × the physics step
-        third = host.control(still())
-        assert third.error is not None and "SetAxisVoltageRef: robot 0 has no axis 5" in third.error
-        assert third.volts == {}
+        assert states[1].volts_ref == 0.0
+        assert second.log[0].startswith("2 0.040 0.001 1 ")  # Time: calls × the physics step
+        third = control(host, sim)
+        assert third.error is not None and "SetAxisVoltageRef" in third.error
+        assert "axis 5" in third.error
         # a stopped script is not called again
-        fourth = host.control(still())
-        assert fourth.log == [] and fourth.volts == {} and fourth.error is None
+        fourth = control(host, sim)
+        assert fourth.log == [] and fourth.calls == 0 and fourth.error is None
 
 
-def test_a_script_that_never_returns_is_stopped(cache, tmp_path, bundled) -> None:
+def test_a_script_that_never_returns_is_stopped(cache, tmp_path, sim) -> None:
     binary = compile_script(write_script(tmp_path, "procedure Control;\nbegin\n  while True do"
                                          "\n    ;\nend;\n"), cache)  # fmt: skip
     with (
-        open_host(binary, bundled, udp=None, timeout=1.0) as host,
+        open_host(binary, udp=None, timeout=1.0) as host,
         pytest.raises(PascalError, match="did not return within 1 s"),
     ):
-        host.control(still())
+        control(host, sim)
 
 
-def test_a_host_that_dies_is_reported_and_closes_cleanly(cache, tmp_path, bundled) -> None:
+def test_a_host_that_dies_is_reported_and_closes_cleanly(cache, tmp_path, sim) -> None:
     binary = compile_script(write_script(tmp_path, "procedure Control;\nbegin\n  Halt(3);\nend;\n"),
                             cache)  # fmt: skip
-    host = open_host(binary, bundled, udp=None)
+    host = open_host(binary, udp=None)
     with pytest.raises(PascalError, match="exit status 3"):
-        host.control(still())
-    # the next call's state cannot be sent, and stays unsent in the pipe's buffer
+        control(host, sim)
+    # the next "step" cannot be sent, and stays unsent in the pipe's buffer
     with pytest.raises(PascalError, match="has stopped"):
         for _ in range(50):
-            host.control(still())
+            control(host, sim)
     host.close()  # no BrokenPipeError from the unsent bytes
 
 
@@ -178,15 +190,15 @@ end;
 """
 
 
-def test_datagrams_between_two_calls_read_as_simtwo_reads_them(cache, tmp_path, bundled):
+def test_datagrams_between_two_calls_read_as_simtwo_reads_them(cache, tmp_path, sim):
     binary = compile_script(write_script(tmp_path, UDP), cache)
     peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     peer.bind(("127.0.0.1", 0))
     peer.settimeout(5)
     try:
         constants = {"PEERPORT": peer.getsockname()[1]}
-        with open_host(binary, bundled, constants=constants, udp_wait=5.0) as host:
-            out = host.control(still())
+        with open_host(binary, constants=constants, udp_wait=5.0) as host:
+            out = control(host, sim)
             assert out.log == ['0 packets, oldest "", data "", 0 left']
             # the script's datagram: TStringList.Text with CR LF, as SimTwo sends it on Windows
             for _ in range(3):
@@ -204,18 +216,18 @@ def test_datagrams_between_two_calls_read_as_simtwo_reads_them(cache, tmp_path, 
 
             replier = threading.Thread(target=late_reply)
             replier.start()
-            out = host.control(still())
+            out = control(host, sim)
             replier.join()
             # ReadUDPPacket pops the oldest; ReadUDPData returns every byte since the last
             # ReadUDPData, concatenated, and leaves the packet list alone
             assert out.log == ['3 packets, oldest "a", data "abbccc", 2 left']
             assert out.received == [b"a", b"bb", b"ccc"]
             assert out.missing == 0
-            out = host.control(still())
+            out = control(host, sim)
             assert out.log == ['2 packets, oldest "bb", data "", 1 left']
             peer.sendto(b"dddd", source)
             time.sleep(0.05)
-            out = host.control(still())
+            out = control(host, sim)
             assert out.log == ['2 packets, oldest "ccc", data "dddd", 1 left']
     finally:
         peer.close()
@@ -240,11 +252,15 @@ def test_the_shipped_scripts_call_only_simtwo_functions(funclist, funclist_file)
     assert main(["pascal", "check", "route", "--funclist", str(funclist_file)]) == 0
 
 
-def test_the_host_provides_only_functions_simtwo_has(funclist) -> None:
-    interface = HOST_UNIT.read_text().split("implementation")[0]
-    names = {m.lower() for m in _routines(interface)} - {"hostrun"}
-    assert len(names) > 30
-    assert names <= funclist, sorted(names - funclist)
+def test_the_host_declares_only_what_simtwo_registers(funclist) -> None:
+    # every routine of the host's units is one of SimTwo's (the link's helpers are private)
+    routines = set()
+    for unit in HOST_UNIT.parent.glob("simtwo*.pas"):
+        interface = unit.read_text(encoding="latin-1").split("implementation")[0]
+        routines |= {m.lower() for m in _routines(interface)}
+    routines -= {"hostrun", "matrixtowire", "matrixfromwire"}
+    assert len(routines) > 300
+    assert routines <= funclist, sorted(routines - funclist)
 
 
 def test_the_checker_names_what_simtwo_lacks(funclist, funclist_file, tmp_path, capsys):
@@ -282,13 +298,15 @@ def test_a_headless_run_repeats_exactly(cache, bridge, bundled) -> None:
     for _ in range(2):
         constants = {**bundled.constants, "BRIDGEPORT": bridge.udp[1]}
         with Sim(bundled, image_size=(64, 48)) as sim, open_host(
-            binary, bundled, constants=constants
+            binary, constants=constants
         ) as host:  # fmt: skip
             runs.append(run_script(sim, host, seconds=2.4, bridge_port=bridge.udp[1]))
     a, b = (r.trajectory.samples for r in runs)
-    assert len(a) == len(b) == 60
+    # 2.4 s are 60 script periods; the first is physics only, as in SimTwo
+    assert len(a) == len(b) == 59
+    assert a[0].t == pytest.approx(0.04)
     assert a == b  # poses, estimates, filtered poses: nothing depends on the wall clock
-    assert runs[0].answered == 59  # every query but the last was answered before the next call
+    assert runs[0].answered == 58  # every query but the last was answered before the next call
     moved = a[-1].true
     assert abs(moved.y - a[0].true.y) > 0.05  # it drove
 
@@ -327,13 +345,13 @@ def test_the_query_script_reads_simtwos_camera_stream(cache, tmp_path, monkeypat
     assert "estimate (" in sent and "markers" in sent
 
 
-def test_a_taken_script_port_is_a_clear_error(cache, tmp_path, bundled) -> None:
+def test_a_taken_script_port_is_a_clear_error(cache, tmp_path) -> None:
     binary = compile_script(write_script(tmp_path, "procedure Control;\nbegin\nend;\n"), cache)
     taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     taken.bind(("127.0.0.1", 0))
     try:
         with pytest.raises(PascalError, match=r"cannot bind UDP 127\.0\.0\.1:\d+"):
-            open_host(binary, bundled, udp=("127.0.0.1", taken.getsockname()[1]))
+            open_host(binary, udp=("127.0.0.1", taken.getsockname()[1]))
     finally:
         taken.close()
 
@@ -345,12 +363,14 @@ def test_pascal_run_refuses_bad_arguments_clearly(tmp_path: Path, capsys) -> Non
     assert "--const 'BridgePort': use NAME=NUMBER" in capsys.readouterr().err
 
 
-def test_angles_wrap_into_simtwos_range(cache, tmp_path, bundled) -> None:
-    script = ("procedure Control;\nbegin\n  WriteLn(Format('%.6f %.6f %.6f', [NormalizeAngle(-Pi), "
-              "NormalizeAngle(Pi), DiffAngle(0.1, 2 * Pi)]));\nend;\n")  # fmt: skip
+def test_angles_wrap_into_simtwos_range(cache, tmp_path, sim) -> None:
+    script = ("procedure Control;\nbegin\n  WriteLn(Format('%.6f %.6f %.6f %.0f', "
+              "[NormalizeAngle(-Pi), NormalizeAngle(Pi), DiffAngle(0.1, 2 * Pi), Sign(0)]));"
+              "\nend;\n")  # fmt: skip
     binary = compile_script(write_script(tmp_path, script), cache)
-    with open_host(binary, bundled, udp=None) as host:
-        assert host.control(still()).log == ["3.141593 3.141593 0.100000"]  # (−π, π]
+    with open_host(binary, udp=None) as host:
+        # Utils.pas: [−π, π), and Sign(0) = 1
+        assert control(host, sim).log == ["-3.141593 -3.141593 0.100000 1"]
 
 
 def test_a_script_without_control_is_told_so(cache, tmp_path) -> None:
