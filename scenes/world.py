@@ -6,13 +6,14 @@ from __future__ import annotations
 import logging
 import math
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from scenes._pybullet import pb
 from scenes._quiet import quiet_stdout
-from scenes.build import build_bodies
+from scenes.build import Visual, VisualKey, build_bodies, build_obstacle, build_thing
 from scenes.camera import (
     RENDERERS,
     SIMTWO_HEIGHT,
@@ -21,8 +22,15 @@ from scenes.camera import (
     Renderer,
     check_supersample,
 )
-from scenes.model import FOCAL_LENGTH, Pose2D, Pose3D, Scene
-from scenes.placement import ATTITUDES, Attitude, camera_mount, poses_at, start_pose
+from scenes.model import FOCAL_LENGTH, RGBA, Obstacle, Pose2D, Pose3D, Scene, Solid
+from scenes.placement import (
+    ATTITUDES,
+    Attitude,
+    camera_mount,
+    poses_at,
+    set_robot_pos,
+    start_pose,
+)
 from scenes.rendering import (
     RenderSetup,
     Window,
@@ -92,6 +100,16 @@ class World:
         except Exception:
             self.close()
             raise
+        # What scripts add and delete (SimTwo's AddThing*, DeleteObstacle...), in index order.
+        self._things = list(self._bodies.things)
+        self._obstacles = list(self._bodies.obstacle_ids)
+        # Things and obstacles are drawn by body, as their indices move when one is deleted.
+        self._visuals = dict(self._bodies.visuals)
+        for kind, bodies in (("thing", self._things), ("obstacle", self._obstacles)):
+            for i, body in enumerate(bodies):
+                visual = self._visuals.pop((kind, i), None)
+                if visual is not None:
+                    self._visuals[(f"{kind}-body", body)] = visual
         light = light_direction(scene.environment)
         self.image_options = image_options(self.client, self.camera, renderer, light, shadows)
         floor, sky = background(scene.environment, light)
@@ -116,8 +134,103 @@ class World:
         return self._bodies.obstacles[name]
 
     def static_bodies(self) -> tuple[int, ...]:
-        """PyBullet body ids of everything static: the floor plane and every obstacle."""
-        return self._bodies.static
+        """PyBullet body ids of everything static: the floor plane and every obstacle (those
+        that scripts added too, less those they deleted)."""
+        floor = self._bodies.static[0]
+        return (floor, *(b for b in self._obstacles if b is not None))
+
+    def obstacle_body_at(self, index: int) -> int | None:
+        """PyBullet body of obstacle `index` (`Scene.obstacles` order, then those scripts
+        added, less those deleted); None for one without volume, which has no body.
+        IndexError when there is no such obstacle."""
+        if not 0 <= index < len(self._obstacles):
+            raise IndexError(f"no obstacle {index} (there are {len(self._obstacles)})")
+        return self._obstacles[index]
+
+    def obstacle_count(self) -> int:
+        """How many obstacles there are now (SimTwo's Obstacles.Count)."""
+        return len(self._obstacles)
+
+    def thing_body(self, index: int) -> int:
+        """PyBullet body of thing `index` (`Scene.things` order, then those scripts added,
+        less those deleted). IndexError when there is no such thing."""
+        if not 0 <= index < len(self._things):
+            raise IndexError(f"no thing {index} (there are {len(self._things)})")
+        return self._things[index]
+
+    def thing_count(self) -> int:
+        """How many things there are now (GetThingsCount)."""
+        return len(self._things)
+
+    def add_thing(self, solid: Solid) -> int:
+        """A free body for `solid` at `solid.pose`, appended to the things: its index."""
+        body, visual = build_thing(self.client, solid, ("added", len(self._visuals)))
+        self._things.append(body)
+        self._set_visual(("thing-body", body), visual)
+        return len(self._things) - 1
+
+    def remesh_thing(self, index: int, solid: Solid, mesh: Path, scale: float) -> None:
+        """Draw thing `index` (shaped as `solid`) as mesh file `mesh` (OBJ or STL, scaled by
+        `scale`): PyBullet cannot swap a body's visual, so the body is rebuilt where the old
+        one is, moving as it moved; its index stays."""
+        old = self.thing_body(index)
+        pos, orn = pb.getBasePositionAndOrientation(old, physicsClientId=self.client)
+        lin, ang = pb.getBaseVelocity(old, physicsClientId=self.client)
+        placed = replace(solid, pose=Pose3D(position=pos, quaternion=orn))
+        body, visual = build_thing(self.client, placed, ("added", len(self._visuals)),
+                                   mesh=mesh, scale=scale)  # fmt: skip
+        pb.resetBaseVelocity(body, lin, ang, physicsClientId=self.client)
+        self._remove_body(old)
+        self._things[index] = body
+        self._set_visual(("thing-body", body), visual)
+
+    def delete_thing(self, index: int) -> None:
+        """Remove thing `index`; the things after it move down one index, as in SimTwo."""
+        self._remove_body(self.thing_body(index))
+        del self._things[index]
+
+    def add_obstacle(self, obstacle: Obstacle) -> int:
+        """A static body for `obstacle`, appended to the obstacles: its index."""
+        body, visual = build_obstacle(self.client, obstacle, ("added", len(self._visuals)))
+        self._obstacles.append(body)
+        self._set_visual(("obstacle-body", body), visual)
+        return len(self._obstacles) - 1
+
+    def delete_obstacle(self, index: int) -> None:
+        """Remove obstacle `index`; those after it move down one index, as in SimTwo."""
+        body = self.obstacle_body_at(index)
+        if body is not None:
+            self._remove_body(body)
+        del self._obstacles[index]
+
+    def _remove_body(self, body: int) -> None:
+        pb.removeBody(body, physicsClientId=self.client)
+        self._com.pop(body, None)
+
+    def visual(self, key: VisualKey) -> Visual | None:
+        """(body, link, visual shape index) drawing the part a script calls `key`: ("solid",
+        robot, name), ("shell", robot, shell index), ("thing", index) or ("obstacle",
+        index); None when it is not drawn (no volume, or deleted)."""
+        kind = key[0] if isinstance(key, tuple) else None
+        if kind in ("thing", "obstacle"):
+            bodies = self._things if kind == "thing" else self._obstacles
+            if not 0 <= key[1] < len(bodies) or bodies[key[1]] is None:
+                return None
+            return self._visuals.get((f"{kind}-body", bodies[key[1]]))
+        return self._visuals.get(key)
+
+    def set_color(self, key: VisualKey, rgba: RGBA) -> None:
+        """Draw the part `key` names (`visual`) in colour `rgba` (each in [0, 1]) from now on;
+        nothing for a part that is not drawn."""
+        visual = self.visual(key)
+        if visual is not None:
+            body, link, shape = visual
+            pb.changeVisualShape(body, link, shapeIndex=shape, rgbaColor=list(rgba),
+                                 physicsClientId=self.client)  # fmt: skip
+
+    def _set_visual(self, key: VisualKey, visual: Visual | None) -> None:
+        if visual is not None:
+            self._visuals[key] = visual
 
     def solid_link(self, robot: int, solid: str) -> tuple[int, int]:
         """(PyBullet body, link index, −1 for a base) holding robot `robot`'s solid `solid`."""
@@ -239,6 +352,39 @@ class World:
                 ref.body, base.position, base.quaternion, physicsClientId=self.client
             )
             pb.resetBaseVelocity(ref.body, (0, 0, 0), (0, 0, 0), physicsClientId=self.client)
+
+    def set_robot_pos(self, robot: int, x: float, y: float, z: float, theta: float) -> None:
+        """SimTwo's ``SetRobotPos`` (``TRobot.SetXYZTeta``), at once: every solid to its
+        placement turned by `theta` (rad) about the main body, whose zero position moves by
+        (x, y, z) (m, world; `scenes.placement.set_robot_pos`); every velocity to 0; every
+        joint back to angle 0, which is where the solids' placement puts the joints (so the
+        next encoder reading jumps, as in SimTwo). A group of solids joined to the world moves
+        with its anchor, as SimTwo re-anchors such joints where their solid now is."""
+        model = self.scene.robots[robot]
+        poses = set_robot_pos(model, x, y, z, theta)
+        targets = {s.name: pose for s, pose in zip(model.solids, poses, strict=True)}
+        c = self.client
+        for (r, name), ref in self._bodies.solids.items():
+            if r != robot or name not in targets:
+                continue
+            if ref.link == -1:
+                base = compose(compose(targets[name], inverse(ref.offset)),
+                               self._inertial_offset(ref.body))  # fmt: skip
+            elif ref.link == 0 and pb.getDynamicsInfo(ref.body, -1, physicsClientId=c)[0] == 0:
+                base = compose(targets[name], inverse(ref.offset))  # the world anchor's frame
+            else:
+                continue
+            pb.resetBasePositionAndOrientation(ref.body, base.position, base.quaternion,
+                                               physicsClientId=c)  # fmt: skip
+            pb.resetBaseVelocity(ref.body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+        for body in self._bodies.robots[robot]:
+            for j in range(pb.getNumJoints(body, physicsClientId=c)):
+                kind = pb.getJointInfo(body, j, physicsClientId=c)[2]
+                if kind in (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC):
+                    pb.resetJointState(body, j, 0.0, 0.0, physicsClientId=c)
+                elif kind == pb.JOINT_SPHERICAL:
+                    pb.resetJointStateMultiDof(body, j, [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0],
+                                               physicsClientId=c)  # fmt: skip
 
     def solid_pose(self, robot: int, solid: str) -> Pose3D:
         """World pose of a robot solid's frame (its body origin) as PyBullet has it now."""
