@@ -136,8 +136,6 @@ HEADLESS = {
 ABSENT = {
     **dict.fromkeys(
         [
-            "ShortCutToText",
-            "TextToShortCut",
             "NewMenu",
             "NewPopupMenu",
             "NewSubMenu",

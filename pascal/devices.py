@@ -20,9 +20,12 @@ _VK = re.compile(r"^\s*VK_(\w+)\s*=\s*\$([0-9A-Fa-f]+)\s*;", re.MULTILINE)
 
 
 def key_codes() -> dict[str, int]:
-    """SimTwo's virtual-key names (upper case, without ``VK_``) and their codes."""
+    """SimTwo's virtual-key names (upper case, without ``VK_``) and their codes; letters and
+    digits are their ASCII codes, as scripts test them (``KeyPressed(Ord('A'))``)."""
     text = (HOST_DIR / "simtwogui.pas").read_text(encoding="latin-1")
-    return {m[1].upper(): int(m[2], 16) for m in _VK.finditer(text)}
+    codes = {m[1].upper(): int(m[2], 16) for m in _VK.finditer(text)}
+    codes.update({c: ord(c) for c in "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"})
+    return codes
 
 
 def parse_keys(items: list[str]) -> list[tuple[float, frozenset[int]]]:
@@ -42,8 +45,8 @@ def parse_keys(items: list[str]) -> list[tuple[float, frozenset[int]]]:
         for name in filter(None, (n.strip().upper() for n in names.split("+"))):
             name = name.removeprefix("VK_")
             if name not in codes:
-                raise PascalError(f"--keys {item!r}: no key VK_{name} (keys: VK_UP, VK_LEFT, "
-                                  "VK_A…VK_Z, VK_0…VK_9, VK_SPACE, …)")  # fmt: skip
+                raise PascalError(f"--keys {item!r}: no key VK_{name} (keys: UP, LEFT, SPACE, "
+                                  "F1, … as SimTwo's VK_ names; A…Z and 0…9)")  # fmt: skip
             held.add(codes[name])
         timeline.append((t, frozenset(held)))
     return timeline

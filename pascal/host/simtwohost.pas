@@ -15,15 +15,12 @@ unit simtwohost;
 interface
 
 uses
-  SysUtils, Classes, Math, BaseUnix, Sockets, simtwomatrix;
+  // TPoint3D is simtwoutils': one type for every unit
+  SysUtils, Classes, Math, BaseUnix, Sockets, simtwomatrix, simtwoutils;
 
 type
   TState2D = record
     x, y, angle: Double;
-  end;
-
-  TPoint3D = record
-    x, y, z: Double;
   end;
 
   TAxisState = record
