@@ -70,12 +70,12 @@ def test_both_shipped_scripts_compile(cache: Path) -> None:
 
 
 def test_a_function_the_host_lacks_fails_to_compile_naming_it(cache: Path, tmp_path: Path):
-    script = write_script(tmp_path, "procedure Control;\nbegin\n  SetAxisSpeedRef(0, 0, 1.0);\n"
+    script = write_script(tmp_path, "procedure Control;\nbegin\n  SetAxisSpeedRefs(0, 0, 1.0);\n"
                           "end;\n")  # fmt: skip
     with pytest.raises(PascalError) as e:
         compile_script(script, cache)
     assert f"{script}:3:" in str(e.value)
-    assert "SetAxisSpeedRef is neither declared in the script nor one of the SimTwo" in str(e.value)
+    assert "SetAxisSpeedRefs is neither declared in the script nor one of the SimTwo" in str(e.value)
 
 
 def test_a_syntax_error_names_the_script_line(cache: Path, tmp_path: Path) -> None:
