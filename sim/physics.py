@@ -1,32 +1,51 @@
-"""The scene's robots under physics: PyBullet dynamics with SimTwo's motor model per axis.
+"""The scene's robots under physics: PyBullet dynamics with SimTwo's axis model per axis.
 
 `Physics` takes a `scenes.World` (which already holds every robot as PyBullet multibodies
 with SimTwo's masses and joint conventions) and adds what SimTwo's ODE world has: gravity,
 1 ms steps (the scene's ``physics_dt``), contact friction from the ``<surface>`` tags (0.95
 where none is given, spec §2.11), Coulomb joint friction as a velocity-0 joint motor of at
-most ``fc`` N·m, and each axis driven by `sim.motor.motor_torque` every step.
+most ``fc`` N·m, and each axis driven by `sim.motor` every step: speed filter, controller,
+motor torque (SimTwo's ``GLCadencerProgress`` loop over ``AxisTorqueModel``).
+
+Joint positions are SimTwo's (``TAxis.GetPos``): a hinge angle wrapped to (−π, π] as ODE's
+hinge angle is, a slider position in metres. Hinges and sliders are driven; a Universal's
+axes (PyBullet has no universal joint; the world makes it a ball joint) and joints the world
+does not build are not, and `undriven` says why.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import pybullet as pb
 
 from scenes import Pose2D, World
-from scenes.model import Drive
+from scenes.model import Drive, Joint
 from scenes.transforms import heading, wrap_angle
-from sim.motor import AxisState, motor_torque, update_odometry
+from sim.motor import (
+    AxisState,
+    filter_speed,
+    motor_torque,
+    new_state,
+    run_controller,
+    update_odometry,
+)
 
 DEFAULT_MU = 0.95  # SimTwo's contact friction where no geom has a <surface>
 GRAVITY = -9.81  # m/s², z
 
 
-@dataclass(frozen=True)
+@dataclass
 class Axis:
     """One driven joint: SimTwo's axis index `index` of robot `robot`, its PyBullet body and
-    link, and its drive parameters."""
+    link, and its drive parameters (`drive`, replaced when a script changes them).
+
+    hinge: a hinge (positions in rad, wrapped) rather than a slider (m). shortest: the
+    position controller takes the shortest angle to its reference (SimTwo does for a hinge
+    whose limits are beyond ±π, when the joint may wrap).
+    """
 
     robot: int
     index: int
@@ -34,13 +53,22 @@ class Axis:
     body: int
     link: int
     drive: Drive
+    hinge: bool = True
+    shortest: bool = True
+
+
+def _unlimited(joint: Joint) -> bool:
+    # ODE treats hinge limits beyond ±π as none; SimTwo tests min < −π and max > π.
+    return joint.limits is None or (joint.limits[0] < -math.pi and joint.limits[1] > math.pi)
 
 
 class Physics:
     """Dynamics of the world's robots; `step()` advances one physics step.
 
-    Axis references (`AxisState.volts_ref`, `torque_ref`) are set by the caller, as a SimTwo
-    script sets them; SimTwo's reset to 0 before each script call is the caller's too.
+    Axis references (`AxisState.volts_ref`, `speed_ref`, `pos_ref`, `torque_ref`) are set by
+    the caller, as a SimTwo script sets them; SimTwo's reset before each script call is
+    `reset_references`, called by the caller. `undriven[r]` maps robot r's SimTwo axis
+    indices that are not simulated to the reason.
     """
 
     def __init__(self, world: World) -> None:
@@ -57,17 +85,27 @@ class Physics:
                                      physicsClientId=self.client)  # fmt: skip
         self.axes: list[list[Axis]] = []
         self.states: list[list[AxisState]] = []
+        self.undriven: list[dict[int, str]] = []
         for r, robot in enumerate(world.scene.robots):
             joints = {j.name: j for j in robot.joints}
-            axes = []
+            axes, undriven = [], {}
             for index, (name, part) in enumerate(robot.axes):
                 joint = joints[name]
-                if part != 0 or joint.type not in ("Hinge", "Slider"):
-                    continue  # Universal second axes and ball joints are not driven here
-                body, link = world.joint_link(r, name)
-                axes.append(Axis(r, index, name, body, link, joint.drive))
+                if joint.type not in ("Hinge", "Slider"):
+                    side = "second axis" if part else "first axis"
+                    undriven[index] = f"the {side} of {joint.type} joint {name!r}"
+                    continue
+                try:
+                    body, link = world.joint_link(r, name)
+                except KeyError:
+                    undriven[index] = f"{joint.type} joint {name!r}, which the world does not build"
+                    continue
+                hinge = joint.type == "Hinge"
+                axes.append(Axis(r, index, name, body, link, joint.drive, hinge,
+                                 hinge and joint.wrap and _unlimited(joint)))  # fmt: skip
             self.axes.append(axes)
-            self.states.append([AxisState() for _ in axes])
+            self.states.append([new_state(a.drive) for a in axes])
+            self.undriven.append(undriven)
         self._set_friction()
         for axes in self.axes:
             for axis in axes:
@@ -91,23 +129,40 @@ class Physics:
                                   physicsClientId=self.client)  # fmt: skip
 
     def axis(self, robot: int, index: int) -> tuple[Axis, AxisState]:
-        """Axis `index` (SimTwo's numbering) of robot `robot` and its state."""
+        """Axis `index` (SimTwo's numbering) of robot `robot` and its state; IndexError when
+        it is not a driven axis."""
         for axis, state in zip(self.axes[robot], self.states[robot], strict=True):
             if axis.index == index:
                 return axis, state
-        raise IndexError(f"robot {robot} has no driven axis {index}")
+        why = self.undriven[robot].get(index)
+        raise IndexError(f"robot {robot} axis {index} is {why}, not simulated" if why
+                         else f"robot {robot} has no axis {index}")  # fmt: skip
 
     def joint(self, axis: Axis) -> tuple[float, float]:
-        """(angle rad, speed rad/s) of an axis now."""
+        """(position, speed) of an axis now as PyBullet has them: rad (unwrapped) and rad/s,
+        or m and m/s for a slider."""
         pos, vel, *_ = pb.getJointState(axis.body, axis.link, physicsClientId=self.client)
         return pos, vel
 
+    def position(self, axis: Axis) -> float:
+        """The axis position as SimTwo reports it (GetAxisPos): a hinge angle wrapped to
+        (−π, π], rad; a slider position, m."""
+        pos = self.joint(axis)[0]
+        return wrap_angle(pos) if axis.hinge else pos
+
     def step(self) -> None:
-        """One physics step of dt seconds: motor torques from the references, then PyBullet."""
+        """One physics step of dt seconds, as SimTwo's loop does it for every axis: the
+        filtered speed, the controller when its period is up, the motor torque; then the
+        before-step hooks, PyBullet, the after-step hooks."""
         for axes, states in zip(self.axes, self.states, strict=True):
             for axis, state in zip(axes, states, strict=True):
-                angle, omega = self.joint(axis)
-                torque = motor_torque(axis.drive, state, omega, angle, self.dt)
+                pos, omega = self.joint(axis)
+                theta = wrap_angle(pos) if axis.hinge else pos
+                filter_speed(state, omega)
+                drive = axis.drive
+                if drive.motor.active and drive.controller.active:
+                    run_controller(drive, state, theta, self.dt, axis.shortest)
+                torque = motor_torque(drive, state, omega, theta, self.dt)
                 pb.setJointMotorControl2(axis.body, axis.link, pb.TORQUE_CONTROL, force=torque,
                                          physicsClientId=self.client)  # fmt: skip
         for hook in self.before_step:
@@ -122,13 +177,15 @@ class Physics:
         script call)."""
         for axes, states in zip(self.axes, self.states, strict=True):
             for axis, state in zip(axes, states, strict=True):
-                update_odometry(axis.drive, state, self.joint(axis)[0])
+                update_odometry(axis.drive, state, self.position(axis))
 
     def reset_references(self) -> None:
-        """Voltage and torque references to 0, as SimTwo does before each script call."""
+        """Voltage, speed and torque references to 0, as SimTwo does before each script
+        call; position references are kept."""
         for states in self.states:
             for state in states:
                 state.volts_ref = 0.0
+                state.speed_ref = 0.0
                 state.torque_ref = 0.0
 
     def robot_pose(self, robot: int) -> Pose2D:
