@@ -101,6 +101,11 @@ def flags(r: Reader, el: etree._Element, names: tuple[str, ...]) -> frozenset[st
     return frozenset(n for n in names if r.has(el, n))
 
 
+def shell_marks(r: Reader, el: etree._Element) -> dict[str, Any]:
+    """A shell's flags (``<metallic/>`` and the like) and its ``<tag value>`` (GetShellTag)."""
+    return {"flags": flags(r, el, SHELL_FLAGS), "tag": r.text(el, "tag", ("value",), "")}
+
+
 def canvas(r: Reader, el: etree._Element) -> Canvas | None:
     """``<canvas width heigth>`` (SimTwo's spelling), or None."""
     if not r.has(el, "canvas"):
@@ -136,6 +141,7 @@ def solid_props(files: SceneFiles, r: Reader, el: etree._Element) -> dict[str, A
         "canvas": canvas(r, el),
         "mesh": mesh,
         "drag": (drag["coefficient"], drag["stokes"], drag["roll"]),
+        "tag": r.text(el, "tag", ("value",), ""),
         "source": Source(r.file, el.sourceline),
     }
 

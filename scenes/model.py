@@ -152,6 +152,7 @@ class Solid:
     canvas: Canvas | None = None
     mesh: MeshRef | None = None
     drag: tuple[float, float, float] = (0.0, 1e-5, 1e-3)  # coefficient, stokes, roll
+    tag: str = ""  # GetSolidTag's string: ``<tag value>``, else empty
     source: Source | None = None
 
 
@@ -172,6 +173,7 @@ class Shell:
     surface: Surface = field(default_factory=Surface)
     flags: frozenset[str] = frozenset()
     is_camera: bool = False
+    tag: str = ""  # GetShellTag's string: ``<tag value>``, else empty
     source: Source | None = None
 
 

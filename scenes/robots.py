@@ -299,7 +299,7 @@ def _shells(b: _RobotBuild, el: etree._Element) -> None:
             "mass": mass,
             "look": Look(color=r.color(child, GREY)),
             "surface": bodies.surface(r, child),
-            "flags": bodies.flags(r, child, bodies.SHELL_FLAGS),
+            **bodies.shell_marks(r, child),
             "is_camera": child.tag == "camera",
             "source": Source(r.file, child.sourceline),
         }

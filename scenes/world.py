@@ -169,10 +169,13 @@ class World:
         self._set_visual(("thing-body", body), visual)
         return len(self._things) - 1
 
-    def remesh_thing(self, index: int, solid: Solid, mesh: Path, scale: float) -> None:
-        """Draw thing `index` (shaped as `solid`) as mesh file `mesh` (OBJ or STL, scaled by
-        `scale`): PyBullet cannot swap a body's visual, so the body is rebuilt where the old
-        one is, moving as it moved; its index stays."""
+    def rebuild_thing(
+        self, index: int, solid: Solid, mesh: Path | None = None, scale: float = 1.0
+    ) -> None:
+        """Rebuild thing `index` as `solid` (a new size or colour), drawn as mesh file `mesh`
+        (OBJ or STL, scaled by `scale`) when given: PyBullet can neither resize a body's
+        shapes nor swap its visual. The new body is where the old one is and moves as it
+        moved; the thing keeps its index."""
         old = self.thing_body(index)
         pos, orn = pb.getBasePositionAndOrientation(old, physicsClientId=self.client)
         lin, ang = pb.getBaseVelocity(old, physicsClientId=self.client)
