@@ -90,9 +90,11 @@ def compile_script(script: str | os.PathLike, cache: Path | None = None) -> Path
         for part in HOST_DIR.glob("*.pas"):
             shutil.copy(part, work / part.name)
         (work / _INCLUDED).write_bytes(source)
-        # -ve: errors only (a script's unused-variable notes are not ours to print);
-        # -Cr: range checks, as PascalScript checks array bounds at run time.
-        flags = ["-O2", "-Cr", "-ve", f"-FE{work}"]
+        # -ve: errors only (a script's unused-variable notes are not ours to print). No -Cr:
+        # PascalScript converts between integer types without a check (SimTwo's own
+        # RobotFactoryLite2022 script puts negative encoder counts in a LongWord), and FPC's
+        # range checks cannot check array bounds without checking those conversions too.
+        flags = ["-O2", "-ve", f"-FE{work}"]
         if "initialize" in declared_names(source.decode("latin-1")):
             flags.append("-dSCRIPT_HAS_INITIALIZE")
         run = subprocess.run([fpc, *flags, "host.pas"], cwd=work, capture_output=True,

@@ -1753,6 +1753,9 @@ begin
   end;
   stopped := False;
   sentLastCall := 0;
+  // SimTwo runs scripts with every floating-point exception masked: 1/0 is Inf, not an error
+  SetExceptionMask([exInvalidOp, exDenormalized, exZeroDivide, exOverflow, exUnderflow,
+    exPrecision]);
   while not EOF(Input) do
   begin
     System.ReadLn(Input, line);
