@@ -209,6 +209,8 @@ class World:
     def _remove_body(self, body: int) -> None:
         pb.removeBody(body, physicsClientId=self.client)
         self._com.pop(body, None)
+        for kind in ("thing-body", "obstacle-body"):  # PyBullet may reuse the id
+            self._visuals.pop((kind, body), None)
 
     def visual(self, key: VisualKey) -> Visual | None:
         """(body, link, visual shape index) drawing the part a script calls `key`: ("solid",
