@@ -58,6 +58,8 @@ def rotation_of(fn: str, Rot: Matrix) -> np.ndarray:
     if m.ndim != 2 or m.shape[0] < 3 or m.shape[1] < 3:
         raise ScriptError(f"{fn}: a 3x3 rotation matrix is needed, got shape {m.shape}")
     u, _, vt = np.linalg.svd(m[:3, :3])  # ODE keeps rotations as unit quaternions too
+    if np.linalg.det(u @ vt) < 0:  # a mirror is no rotation: the nearest proper one
+        u[:, -1] = -u[:, -1]
     return u @ vt
 
 
