@@ -4,16 +4,13 @@ Sources: ``ODERobots.pas`` (``TSensor.PreProcess``, ``UpdateMeasures``, ``NoiseM
 ``PostProcess``, ``InsideGLPolygonsTaged``) and ``Viewer.pas`` (``LoadSensorsFromXML`` lays
 out the rays, ``nearCallback`` keeps each ray's nearest contact, the physics loop orders it).
 
-What SimTwo does, and so this engine:
-
-* A ray starts at its origin and reaches ``beam length`` m; its measurement is the nearest
-  contact: distance along the ray (m), world point, and the solid hit (a robot's solid or
-  shell, an obstacle, a thing, the invisible floor plane z = 0 or the walls at x, y = ±12 m).
-  ODE never collides geoms of one body, so a ray misses its own body and that body's shells.
-* Every sensor keeps measuring each ``period`` s of simulated time: after each 1 ms step its
-  clock advances by dt and, once past the period, loses one period and measures (then its
-  noise model runs). Between refreshes the script reads the last measurement.
-* ``GetSensorVal`` gives −1 while measure 0 is flagged "no measure".
+As in SimTwo, a ray's measurement is its nearest contact within ``beam length`` m: distance
+(m), world point and the solid hit (a robot's solid or shell, an obstacle, a thing, the
+invisible floor plane z = 0 or walls at x, y = ±12 m); ODE never collides geoms of one body,
+so a ray misses its own body and that body's shells. After each 1 ms step each sensor's clock
+advances by dt and, once past its ``period``, loses one period and measures (then its noise
+model runs); scripts read the last measurement. ``GetSensorVal`` gives −1 while measure 0 is
+flagged "no measure".
 
 Small differences: SimTwo casts the rays before the step that ends a period, this engine
 after it; the sim calls its script at t = 0 (SimTwo after ~41 ms of measuring), so the engine
@@ -59,13 +56,9 @@ FLOOR = HitObject("", floor=True)
 WALL = HitObject("")
 UNKNOWN = HitObject("")  # a PyBullet body the scene model does not describe
 # SimTwo's invisible planes: normal, offset (n·p = offset), what a ray hitting them reports.
-_PLANES = (
-    ((0.0, 0.0, 1.0), 0.0, FLOOR),
-    ((1.0, 0.0, 0.0), -WORLD_HALF, WALL),
-    ((1.0, 0.0, 0.0), WORLD_HALF, WALL),
-    ((0.0, 1.0, 0.0), -WORLD_HALF, WALL),
-    ((0.0, 1.0, 0.0), WORLD_HALF, WALL),
-)
+_X, _Y = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+_PLANES = (((0.0, 0.0, 1.0), 0.0, FLOOR), (_X, -WORLD_HALF, WALL), (_X, WORLD_HALF, WALL),
+           (_Y, -WORLD_HALF, WALL), (_Y, WORLD_HALF, WALL))  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,12 +81,14 @@ class _Link:
 
 @dataclass(slots=True)
 class RayHits:
-    """Each ray's nearest contact: hit, distance m (−1: none), world point m, object."""
+    """Each ray's nearest contact: hit, distance m (−1: none), world point m, and the
+    PyBullet (body, link) hit or else the invisible plane (`Sensors.hit_object` tells it)."""
 
     hit: np.ndarray
     dist: np.ndarray
     pos: np.ndarray
-    what: list[HitObject | None]
+    keys: list[tuple[int, int] | None]
+    planes: list[HitObject | None]
 
 
 @dataclass(eq=False)
@@ -123,10 +118,9 @@ def ray_layout(sensor: Sensor) -> tuple[np.ndarray, np.ndarray]:
 
     One ray for IRSharp, capacitive, inductive, pentip, solenoid and RFID. floorline: a
     √rays × √rays grid (rounded) spaced final_width/2 along the *parent's* x (rows, inner)
-    and y (columns), all parallel. ranger2d: max(3, rays) rays fanned from −angle/2 to
-    +angle/2 about the ray frame's z before SimTwo's Ry(90°), i.e. in the plane of Rx·Ry.
-    None for IR and beacon (SimTwo creates no ray), imu (its ray never collides) and
-    spraygun (not a ray sensor in the SimTwo sources read).
+    and y (columns), parallel. ranger2d: max(3, rays) rays fanned from −angle/2 to +angle/2
+    in the plane of Rx·Ry (about z before SimTwo's Ry(90°)). None for IR and beacon (no
+    ray), imu (its ray never collides) and spraygun (no ray sensor in the sources read).
     """
     r = rotation(sensor.pose)
     p = np.asarray(sensor.pose.position, dtype=float)
@@ -210,13 +204,12 @@ def apply_noise(state: SensorState, rng: np.random.Generator) -> None:
         if var > 0:  # SimTwo takes sqrt of a negative variance; no noise is the sane reading
             v[0] += rng.normal(0.0, math.sqrt(var))
         return
-    for i in range(len(v)):
-        extra = noise["offset"]
-        if noise["stdev"] != 0:
-            extra += rng.normal(0.0, abs(noise["stdev"]))
-        if noise["stdev_p"] != 0:
-            extra += rng.normal(0.0, abs(v[i] * noise["stdev_p"]))
-        v[i] = noise["gain"] * v[i] + extra
+    extra = np.full(len(v), noise["offset"])
+    if noise["stdev"] != 0:
+        extra += rng.normal(0.0, abs(noise["stdev"]), len(v))
+    if noise["stdev_p"] != 0:
+        extra += rng.normal(0.0, np.abs(v * noise["stdev_p"]))
+    v[:] = noise["gain"] * v + extra
 
 
 def _surface_distance(part: _Part, point: np.ndarray) -> float:
@@ -256,12 +249,8 @@ def _links(world: World) -> dict[tuple[int, int], _Link]:
             continue  # no volume: not in the world
         what = HitObject(ob.name, canvas=ob.canvas is not None)
         out[(body, -1)] = _Link(-1, "", (_Part(what, ob.shape, Pose3D()),))
-    thing_body = getattr(world, "thing_body", None)
-    for i, thing in enumerate(scene.things if callable(thing_body) else ()):
-        try:
-            key = (thing_body(i), -1)
-        except (KeyError, IndexError):
-            continue
+    for i, thing in enumerate(scene.things[: world.thing_count()]):
+        key = (world.thing_body(i), -1)
         what = HitObject(thing.name, thing.flags, thing.canvas is not None, body=key)
         out[key] = _Link(-1, "", (_Part(what, thing.shape, Pose3D()),))
     return out
@@ -287,6 +276,7 @@ class Sensors:
         self.all = [s for sensors in self.robots for s in sensors]
         self.all += [self._state(s, None) for s in scene.sensors]
         self._links = _links(self.world)
+        self._statics = self._static_bodies()
         self._floor = self.world.static_bodies()[0]
         # SimTwo tells a track polygon by its GL hint: the last <tag> of its element.
         self._polygons = [(t.tags[-1] if t.tags else "", np.asarray(p, dtype=float))
@@ -311,6 +301,19 @@ class Sensors:
         return SensorState(sensor, robot, parent, origins, dirs, np.zeros(count),
                            color=sensor.color, tags=tags)  # fmt: skip
 
+    def _static_bodies(self) -> frozenset[int]:
+        w = self.world
+        things = frozenset(w.thing_body(i) for i in range(w.thing_count()))
+        return things | frozenset(w.static_bodies()[1:])
+
+    def _forget_removed(self) -> None:
+        """Forget the things and obstacles a script deleted: PyBullet may reuse their ids (for
+        what scripts add, and the ids they take, a ray reports a solid with no flags)."""
+        now = self._static_bodies()
+        for body in self._statics - now:
+            self._links.pop((body, -1), None)
+        self._statics = now
+
     def _from_file_frame(
         self, robot: int, body: str, origins: np.ndarray, dirs: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -324,12 +327,11 @@ class Sensors:
         r, p = rotation(rel), np.asarray(rel.position)
         return origins @ r.T + p, dirs @ r.T
 
-    # --- measuring ----------------------------------------------------------------------
-
     def _world_rays(
         self, sensors: list[SensorState]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[int, int] | None]]:
         """World origins, directions, lengths and the (body, link) each ray must skip."""
+        self._forget_removed()
         poses: dict[tuple[int, str], tuple[np.ndarray, np.ndarray]] = {}
         origins, dirs, lengths, skip = [], [], [], []
         for s in sensors:
@@ -375,7 +377,7 @@ class Sensors:
             if not todo:
                 break
         hit = np.isfinite(dist)
-        what: list[HitObject | None] = [None] * n
+        planes: list[HitObject | None] = [None] * n
         for normal, offset, plane in _PLANES:
             nd = dirs @ normal
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -384,11 +386,13 @@ class Sensors:
             dist[closer], hit[closer] = t[closer], True
             pos[closer] = origins[closer] + t[closer, None] * dirs[closer]
             for k in np.flatnonzero(closer):
-                keys[k], what[k] = None, plane
-        for k in range(n):
-            if keys[k] is not None:
-                what[k] = self._what(keys[k], pos[k])
-        return RayHits(hit, np.where(hit, dist, -1.0), pos, what)
+                keys[k], planes[k] = None, plane
+        return RayHits(hit, np.where(hit, dist, -1.0), pos, keys, planes)
+
+    def hit_object(self, hits: RayHits, k: int) -> HitObject | None:
+        """What ray k hit (None: nothing)."""
+        key = hits.keys[k]
+        return hits.planes[k] if key is None else self._what(key, hits.pos[k])
 
     def _what(self, key: tuple[int, int], point: np.ndarray) -> HitObject:
         """The geom of a link nearest a hit point: the solid itself or one of its shells."""
@@ -415,8 +419,7 @@ class Sensors:
     def _update(self, s: SensorState, hits: RayHits, rays: slice) -> None:
         """One sensor's values from its rays' contacts, kind by kind as SimTwo has them."""
         kind = s.model.kind
-        hit, dist, what = hits.hit[rays], hits.dist[rays], hits.what[rays]
-        first = what[0]
+        hit, dist = hits.hit[rays], hits.dist[rays]
         if kind == "IRSharp":
             s.has_measure = bool(hit[0])
             s.values[0] = dist[0] if hit[0] else 0.0
@@ -424,6 +427,7 @@ class Sensors:
             s.has_measure, s.values[0] = True, float(hit[0])
         elif kind in ("inductive", "solenoid", "RFID", "pentip"):
             s.has_measure, value = True, 0.0
+            first = self.hit_object(hits, rays.start)  # SimTwo looks at ray 0's solid only
             if first is not None:
                 if kind == "RFID" and "rfidtag" in first.flags:
                     value = float(str_to_int(first.name))
@@ -443,16 +447,13 @@ class Sensors:
         """Fraction of rays whose contact lies in a polygon tagged like the sensor. As in
         SimTwo only if ray 0 hit the floor plane and ray 1 hit something; each ray then counts
         by its own contact's x, y (rays without a contact count as outside)."""
-        hit, what = hits.hit[rays], hits.what[rays]
-        first = what[0]
-        if first is None or not first.floor or (len(hit) > 1 and not hit[1]):
+        hit = hits.hit[rays]
+        if hits.planes[rays.start] is not FLOOR or (len(hit) > 1 and not hit[1]):
             return 0.0
         if s.tags not in self._edges:
             self._edges[s.tags] = polygon_edges([p for h, p in self._polygons if h in s.tags])
         inside = inside_polygons(hits.pos[rays][:, :2], [], self._edges[s.tags]) & hit
         return float(np.count_nonzero(inside)) / len(hit)
-
-    # --- the physics hooks --------------------------------------------------------------
 
     def _tick(self) -> None:
         """After a physics step: each sensor whose period has passed measures."""
@@ -476,7 +477,7 @@ class Sensors:
         origins, dirs, lengths, skip = self._world_rays(active)
         hits = self.cast(origins, dirs, lengths, skip)
         for k, s in enumerate(active):
-            target = hits.what[k]
+            target = self.hit_object(hits, k)
             if not hits.hit[k] or target is None or target.body is None:
                 continue
             fmax, _, k2 = s.model.force  # k1 is read by SimTwo but unused

@@ -231,6 +231,30 @@ def test_rays_skip_their_own_body_and_absolute_coords_are_the_files(tmp_path: Pa
         assert read == pytest.approx([0.49, 0.49, 0.55], abs=1e-3)  # the last from inside
 
 
+def test_things_are_sensed_and_deleted_ones_forgotten(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        scene__xml="""<scene><things file='t.xml'/><robot><body file='r.xml'/></robot></scene>""",
+        t__xml="""<things><cuboid><ID value='can'/><mass value='0.1'/>
+  <size x='0.05' y='0.05' z='0.05'/><pos x='0.2' y='0' z='0.025'/><metallic/></cuboid></things>""",
+        r__xml="""<robot><solids><cuboid><ID value='Body'/><mass value='5'/>
+  <size x='0.1' y='0.1' z='0.05'/><pos x='0' y='0' z='0.025'/></cuboid></solids><sensors>
+  <inductive><ID value='ind'/><pos x='0.06' y='0' z='0'/></inductive>
+  <capacitive><ID value='cap'/><pos x='0.06' y='0' z='0'/></capacitive>
+</sensors></robot>""",
+    )
+    with Sim(scenes.load(tmp_path), image_size=(64, 48)) as sim:
+        api = sim.api
+        assert [api.GetSensorVal(0, i) for i in range(2)] == [1.0, 1.0]  # the metallic can
+        api.DeleteThing("can")
+        _refresh(sim)
+        assert [api.GetSensorVal(0, i) for i in range(2)] == [0.0, 0.0]
+        # A box added where the can was (PyBullet may give it the can's id): not metallic.
+        api.AddThingBox("box", 0.1, 0.2, 0.0, 0.025, 0.05, 0.05, 0.05, 0)
+        _refresh(sim)
+        assert [api.GetSensorVal(0, i) for i in range(2)] == [0.0, 1.0]
+
+
 PULLER = """<robot><solids><cuboid><ID value='Body'/><mass value='5'/>
   <size x='0.1' y='0.1' z='0.05'/><pos x='0' y='0' z='0.025'/></cuboid></solids>
 <sensors>
