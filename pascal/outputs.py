@@ -33,7 +33,7 @@ def write_script_outputs(run: ScriptRun, api: SimTwoAPI, scene: Scene, script: P
                              "control_calls": run.periods, "calls_per_s": rate,
                              "real_time_factor": sim_s / run.wall_s if run.wall_s else 0.0,
                              "api_calls": run.calls, "queries": run.queries,
-                             "answered": run.answered,
+                             "answered": run.answered, "waited_in_vain": run.waited_in_vain,
                              "sheet": [{"row": r, "col": c, "text": t} for r, c, t in cells]},
                             trails=trails, notes=_sheet_markdown(cells))  # fmt: skip
     (out / "script.log").write_text("".join(f"{t:.3f}\t{line}\n" for t, line in run.log))

@@ -91,27 +91,31 @@ def test_robotfactory_lite_drives_by_its_serial_protocol(simtwo_scenes, cache, t
 def test_default_scene_sends_its_laser_scan_and_fills_the_sheet(simtwo_scenes, cache, tmp_path):
     scan = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     scan.bind(("127.0.0.1", 9876))  # where the script sends its ranger's scan
-    scan.settimeout(0.5)
+    scan.settimeout(0.2)
     got: list[bytes] = []
+    done = threading.Event()
 
     def listen() -> None:
-        while len(got) < 5:
+        while len(got) < 5 and not done.is_set():
             try:
                 got.append(scan.recv(4096))
             except TimeoutError:
-                return
+                continue
 
     listener = threading.Thread(target=listen)
     listener.start()
     try:
-        run(simtwo_scenes / "default", tmp_path)
+        summary = run(simtwo_scenes / "default", tmp_path)
     finally:
+        done.set()
         listener.join()
         scan.close()
     assert "Test" in (tmp_path / "script.log").read_text()  # Initialize's WriteLn
     cells = {(int(c["row"]), int(c["col"])): c["text"] for c in sheet_history(tmp_path)}
     assert {cells[(23, k)] for k in (1, 2, 3)} and (1, 10) in cells  # the thing's colour
     assert got and got[0][:3] == b"HA1" and len(got[0]) == 3 + 2 * 682  # the scan, as words
+    # nobody answers: the host stops waiting for replies after three calls in vain
+    assert summary["waited_in_vain"] == 3
 
 
 def test_cartpole_answers_its_python_peer_and_resets(simtwo_scenes, cache, tmp_path):

@@ -274,6 +274,7 @@ var
   sentLastCall, sentThisCall: LongInt;
   owed: array[0..OwedCalls - 1] of LongInt;  // replies still owed; [0]: to the last call
   degraded: Boolean = False;
+  vainCalls: LongInt = 0;  // calls in a row whose wait was in vain
   udpStream: string;  // ReadUDPData's byte stream
   udpPackets: TStringList;  // ReadUDPPacket's list, oldest first
 
@@ -1668,6 +1669,8 @@ begin
   waitMs := udpWaitMs;
   if degraded and (waitMs > DegradedWaitMs) then
     waitMs := DegradedWaitMs;
+  if vainCalls >= OwedCalls then
+    waitMs := 0;  // a peer that never answers (or a send-only script) costs nothing more
   deadline := GetTickCount64 + QWord(waitMs);
   while OwedTotal > 0 do
   begin
@@ -1680,7 +1683,11 @@ begin
   if udpWaitMs > 0 then
   begin
     degraded := OwedTotal > 0;
-    if owed[0] > 0 then
+    if degraded then
+      Inc(vainCalls)
+    else
+      vainCalls := 0;
+    if (owed[0] > 0) and (waitMs > 0) then
       reply.Add(Format('missing %d', [owed[0]]));
   end;
 end;
