@@ -130,7 +130,9 @@ HEADLESS = {
     "RefreshSheets": "recomputes the sheet's formulas",
     "SetRCBackColor": "kept with the cell",
     "CloseSimTwo": "ends the run after this call",
-    "MeshThing": "kept; the thing keeps its shape",
+    "MeshThing": (
+        "the thing is drawn with an OBJ or STL mesh; other formats keep its shape, with a warning"
+    ),
 }
 
 ABSENT = {
