@@ -44,8 +44,8 @@ end;
 
 
 def _host(binary, scene, sim, constants=None, udp=None) -> Host:
-    return Host(binary, scene, period=sim.period, dt=sim.physics.dt, constants=constants,
-                udp=udp)  # fmt: skip
+    constants = constants or scene.constants
+    return Host(binary, period=sim.period, dt=sim.physics.dt, constants=constants, udp=udp)
 
 
 def main() -> None:
