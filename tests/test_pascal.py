@@ -338,7 +338,7 @@ def test_the_query_script_reads_simtwos_camera_stream(cache, tmp_path, monkeypat
     assert main(["pascal", "run", "query", "--camera-stream", "--seconds", "1.2",
                  "--script-port", "0", "--out", str(out), "--quiet"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["queries"] == 30
+    assert summary["queries"] == 29  # 30 periods; the first is physics only, as in SimTwo
     assert summary["answered"] >= 25  # the first frames may come before the bridge subscribed
     assert summary["errors"]["estimates"]["pos_mean"] < 0.05
     sent = (out / "script.log").read_text()
