@@ -162,7 +162,8 @@ ABSENT = {
 }
 
 # Interface names of the host's units that are the link's, not SimTwo's.
-_HOST_ONLY = frozenset({"hostrun", "tscriptproc", "matrixtowire", "matrixfromwire"})
+_HOST_ONLY = frozenset({"hostrun", "tscriptproc", "matrixtowire", "matrixfromwire",
+                        "numbertowire", "wirenumber"})  # fmt: skip
 _ROUTINE = re.compile(r"^\s*(?:function|procedure)\s+(\w+)", re.IGNORECASE | re.MULTILINE)
 _CONST_OR_TYPE = re.compile(r"^\s*(\w+)\s*=", re.MULTILINE)
 

@@ -75,7 +75,9 @@ def test_a_function_the_host_lacks_fails_to_compile_naming_it(cache: Path, tmp_p
     with pytest.raises(PascalError) as e:
         compile_script(script, cache)
     assert f"{script}:3:" in str(e.value)
-    assert "SetAxisSpeedRefs is neither declared in the script nor one of the SimTwo" in str(e.value)
+    assert "SetAxisSpeedRefs is neither declared in the script nor one of the SimTwo" in str(
+        e.value
+    )
 
 
 def test_a_syntax_error_names_the_script_line(cache: Path, tmp_path: Path) -> None:
@@ -258,7 +260,7 @@ def test_the_host_declares_only_what_simtwo_registers(funclist) -> None:
     for unit in HOST_UNIT.parent.glob("simtwo*.pas"):
         interface = unit.read_text(encoding="latin-1").split("implementation")[0]
         routines |= {m.lower() for m in _routines(interface)}
-    routines -= {"hostrun", "matrixtowire", "matrixfromwire"}
+    routines -= {"hostrun", "matrixtowire", "matrixfromwire", "numbertowire", "wirenumber"}
     assert len(routines) > 300
     assert routines <= funclist, sorted(routines - funclist)
 

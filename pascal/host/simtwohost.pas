@@ -308,11 +308,6 @@ begin
     Result[i] := Chr(StrToInt('$' + Copy(s, 2 * i - 1, 2)));
 end;
 
-function Num(v: Double): string;
-begin
-  Result := FloatToStrF(v, ffExponent, 17, 0);
-end;
-
 procedure Fail(const msg: string);
 begin
   raise Exception.Create(msg);
@@ -340,26 +335,14 @@ begin
   Result.DelimitedText := line;
 end;
 
-function ParseNum(const w: string): Double;
-begin
-  if w = 'nan' then
-    Result := NaN
-  else if w = 'inf' then
-    Result := Infinity
-  else if w = '-inf' then
-    Result := NegInfinity
-  else
-    Result := StrToFloat(w);
-end;
-
 function ArgWord(const v: TVarRec): string;
 begin
   case v.VType of
     vtInteger: Result := IntToStr(v.VInteger);
     vtInt64: Result := IntToStr(v.VInt64^);
     vtQWord: Result := IntToStr(v.VQWord^);
-    vtExtended: Result := Num(v.VExtended^);
-    vtCurrency: Result := Num(v.VCurrency^);
+    vtExtended: Result := NumberToWire(v.VExtended^);
+    vtCurrency: Result := NumberToWire(v.VCurrency^);
     vtBoolean: if v.VBoolean then Result := '1' else Result := '0';
     vtChar: Result := Hex(v.VChar);
     vtWideChar: Result := Hex(AnsiString(WideString(v.VWideChar)));
@@ -403,7 +386,7 @@ end;
 function RetD(w: TStringList): Double;
 begin
   try
-    Result := ParseNum(w[0]);
+    Result := WireNumber(w[0]);
   finally
     w.Free;
   end;
@@ -448,9 +431,9 @@ end;
 function RetState2D(w: TStringList): TState2D;
 begin
   try
-    Result.x := ParseNum(w[0]);
-    Result.y := ParseNum(w[1]);
-    Result.angle := ParseNum(w[2]);
+    Result.x := WireNumber(w[0]);
+    Result.y := WireNumber(w[1]);
+    Result.angle := WireNumber(w[2]);
   finally
     w.Free;
   end;
@@ -459,9 +442,9 @@ end;
 function RetPoint3D(w: TStringList): TPoint3D;
 begin
   try
-    Result.x := ParseNum(w[0]);
-    Result.y := ParseNum(w[1]);
-    Result.z := ParseNum(w[2]);
+    Result.x := WireNumber(w[0]);
+    Result.y := WireNumber(w[1]);
+    Result.z := WireNumber(w[2]);
   finally
     w.Free;
   end;
@@ -482,11 +465,11 @@ end;
 function RetAxisState(w: TStringList): TAxisState;
 begin
   try
-    Result.pos := ParseNum(w[0]);
-    Result.vel := ParseNum(w[1]);
-    Result.Torque := ParseNum(w[2]);
-    Result.Vm := ParseNum(w[3]);
-    Result.Im := ParseNum(w[4]);
+    Result.pos := WireNumber(w[0]);
+    Result.vel := WireNumber(w[1]);
+    Result.Torque := WireNumber(w[2]);
+    Result.Vm := WireNumber(w[3]);
+    Result.Im := WireNumber(w[4]);
   finally
     w.Free;
   end;
@@ -495,12 +478,12 @@ end;
 function RetMotorPars(w: TStringList): TMotorPars;
 begin
   try
-    Result.Ri := ParseNum(w[0]);
-    Result.Li := ParseNum(w[1]);
-    Result.Ki := ParseNum(w[2]);
-    Result.Vmax := ParseNum(w[3]);
-    Result.Imax := ParseNum(w[4]);
-    Result.GearRatio := ParseNum(w[5]);
+    Result.Ri := WireNumber(w[0]);
+    Result.Li := WireNumber(w[1]);
+    Result.Ki := WireNumber(w[2]);
+    Result.Vmax := WireNumber(w[3]);
+    Result.Imax := WireNumber(w[4]);
+    Result.GearRatio := WireNumber(w[5]);
     Result.simple := w[6] = '1';
     Result.active := w[7] = '1';
   finally
@@ -511,10 +494,10 @@ end;
 function RetControllerPars(w: TStringList): TMotorControllerPars;
 begin
   try
-    Result.Ki := ParseNum(w[0]);
-    Result.Kd := ParseNum(w[1]);
-    Result.Kp := ParseNum(w[2]);
-    Result.Kf := ParseNum(w[3]);
+    Result.Ki := WireNumber(w[0]);
+    Result.Kd := WireNumber(w[1]);
+    Result.Kp := WireNumber(w[2]);
+    Result.Kf := WireNumber(w[3]);
   finally
     w.Free;
   end;
@@ -523,9 +506,9 @@ end;
 function RetFrictionDef(w: TStringList): TFrictionDef;
 begin
   try
-    Result.Bv := ParseNum(w[0]);
-    Result.Fc := ParseNum(w[1]);
-    Result.CoulombLimit := ParseNum(w[2]);
+    Result.Bv := WireNumber(w[0]);
+    Result.Fc := WireNumber(w[1]);
+    Result.CoulombLimit := WireNumber(w[2]);
   finally
     w.Free;
   end;
@@ -534,9 +517,9 @@ end;
 function RetAxisPoint(w: TStringList): TAxisPoint;
 begin
   try
-    Result.pos := ParseNum(w[0]);
-    Result.speed := ParseNum(w[1]);
-    Result.final_time := ParseNum(w[2]);
+    Result.pos := WireNumber(w[0]);
+    Result.speed := WireNumber(w[1]);
+    Result.final_time := WireNumber(w[2]);
   finally
     w.Free;
   end;
@@ -563,18 +546,18 @@ end;
 // Records the script passes: their fields joined by ';', in SimTwo's order.
 function AxisStateWire(const s: TAxisState): string;
 begin
-  Result := Num(s.pos) + ';' + Num(s.vel) + ';' + Num(s.Torque) + ';' + Num(s.Vm) + ';' + Num(s.Im);
+  Result := NumberToWire(s.pos) + ';' + NumberToWire(s.vel) + ';' + NumberToWire(s.Torque) + ';' + NumberToWire(s.Vm) + ';' + NumberToWire(s.Im);
 end;
 
 function MotorParsWire(const m: TMotorPars): string;
 begin
-  Result := Num(m.Ri) + ';' + Num(m.Li) + ';' + Num(m.Ki) + ';' + Num(m.Vmax) + ';' +
-    Num(m.Imax) + ';' + Num(m.GearRatio) + ';' + Bool(m.simple) + ';' + Bool(m.active);
+  Result := NumberToWire(m.Ri) + ';' + NumberToWire(m.Li) + ';' + NumberToWire(m.Ki) + ';' + NumberToWire(m.Vmax) + ';' +
+    NumberToWire(m.Imax) + ';' + NumberToWire(m.GearRatio) + ';' + Bool(m.simple) + ';' + Bool(m.active);
 end;
 
 function AxisPointWire(const p: TAxisPoint): string;
 begin
-  Result := Num(p.pos) + ';' + Num(p.speed) + ';' + Num(p.final_time);
+  Result := NumberToWire(p.pos) + ';' + NumberToWire(p.speed) + ';' + NumberToWire(p.final_time);
 end;
 
 { --- the sim's functions ------------------------------------------------------------------ }

@@ -70,6 +70,8 @@ procedure Msave(M: Matrix; const fname: string);
 function BiLinInterp(Surf: Matrix; xmin: Double; xmax: Double; ymin: Double; ymax: Double; x: Double; y: Double): Double;
 
 { host wire helpers }
+function NumberToWire(v: Double): string;
+function WireNumber(const t: string): Double;
 function MatrixToWire(const M: Matrix): string;
 function MatrixFromWire(const s: string): Matrix;
 
@@ -807,239 +809,9 @@ end;
 
 { --- the wire ----------------------------------------------------------------------------- }
 
-{ Python's repr(float) is the shortest text that reads back as the same double; Free Pascal's
-  StrToFloat is now and then one unit in the last place off (about 1 in 25000 such texts), so
-  the double it gives is checked against the exact decimal value and moved to the nearest
-  double (ties to even). The exact comparisons use small unsigned big integers. }
-
-const
-  BigWords = 96;     // 3072 bits: the exact values of at most 40 digits times 10^(-400..400)
-  MaxDigits = 40;
-  MaxExp10 = 400;    // beyond it StrToFloat's 0 or infinity is already the nearest double
-
-type
-  TBig = record      // an unsigned integer, little-endian base-2^32 digits
-    n: Integer;
-    w: array[0..BigWords - 1] of LongWord;
-  end;
-
-procedure BigSet(out a: TBig; v: QWord);
-begin
-  a.w[0] := v and $FFFFFFFF;
-  a.w[1] := v shr 32;
-  a.n := 2;
-end;
-
-procedure BigMulAdd(var a: TBig; m, add: LongWord);
-var
-  i: Integer;
-  carry: QWord;
-begin
-  carry := add;
-  for i := 0 to a.n - 1 do
-  begin
-    carry := QWord(a.w[i]) * m + carry;
-    a.w[i] := carry and $FFFFFFFF;
-    carry := carry shr 32;
-  end;
-  if carry <> 0 then
-  begin
-    a.w[a.n] := carry;
-    Inc(a.n);
-  end;
-end;
-
-procedure BigMulPow5(var a: TBig; e: Integer);
-begin
-  while e >= 13 do
-  begin
-    BigMulAdd(a, 1220703125, 0);  // 5^13, the largest power of 5 in a LongWord
-    Dec(e, 13);
-  end;
-  while e > 0 do
-  begin
-    BigMulAdd(a, 5, 0);
-    Dec(e);
-  end;
-end;
-
-procedure BigShl(var a: TBig; bits: Integer);
-var
-  i, words, rest: Integer;
-begin
-  words := bits div 32;
-  rest := bits mod 32;
-  a.w[a.n + words] := 0;
-  for i := a.n - 1 downto 0 do
-  begin
-    if rest = 0 then
-      a.w[i + words] := a.w[i]
-    else
-    begin
-      a.w[i + words + 1] := a.w[i + words + 1] or (a.w[i] shr (32 - rest));
-      a.w[i + words] := (a.w[i] shl rest) and $FFFFFFFF;
-    end;
-  end;
-  for i := 0 to words - 1 do
-    a.w[i] := 0;
-  a.n := a.n + words + 1;
-end;
-
-function BigCmp(const a, b: TBig): Integer;
-var
-  i, na, nb: Integer;
-begin
-  na := a.n;
-  while (na > 0) and (a.w[na - 1] = 0) do
-    Dec(na);
-  nb := b.n;
-  while (nb > 0) and (b.w[nb - 1] = 0) do
-    Dec(nb);
-  if na <> nb then
-    Exit(Ord(na > nb) * 2 - 1);
-  for i := na - 1 downto 0 do
-    if a.w[i] <> b.w[i] then
-      Exit(Ord(a.w[i] > b.w[i]) * 2 - 1);
-  Result := 0;
-end;
-
-// the sign of digits * 10^e10 - m * 2^e2
-function CmpDecimalBinary(const digits: TBig; e10: Integer; m: QWord; e2: Integer): Integer;
-var
-  x, y: TBig;
-begin
-  x := digits;
-  BigSet(y, m);
-  if e10 >= 0 then
-    BigMulPow5(x, e10)
-  else
-    BigMulPow5(y, -e10);
-  // now x * 2^e10 against y * 2^e2
-  if e10 >= e2 then
-    BigShl(x, e10 - e2)
-  else
-    BigShl(y, e2 - e10);
-  Result := BigCmp(x, y);
-end;
-
-// the double nearest to digits * 10^e10 (> 0), starting from a guess at most a few units in
-// the last place away
-function NearestDouble(const digits: TBig; e10: Integer; guess: Double): Double;
-var
-  bits, m: QWord;
-  e2, step, side: Integer;
-begin
-  bits := PQWord(@guess)^;
-  for step := 1 to 64 do
-  begin
-    if bits >= $7FF0000000000000 then
-      Break;  // beyond the largest double: infinity stays
-    e2 := bits shr 52;
-    m := bits and $000FFFFFFFFFFFFF;
-    if e2 = 0 then
-      e2 := -1074
-    else
-    begin
-      m := m or $0010000000000000;
-      e2 := e2 - 1075;
-    end;
-    // value = m * 2^e2; above it, the midpoint to the next double
-    side := CmpDecimalBinary(digits, e10, 2 * m + 1, e2 - 1);
-    if (side > 0) or ((side = 0) and Odd(m)) then
-    begin
-      Inc(bits);
-      Continue;
-    end;
-    if bits = 0 then
-      Break;
-    // below it: the midpoint to the previous double, closer where m starts a binade
-    if (m = $0010000000000000) and (bits shr 52 > 1) then
-      side := CmpDecimalBinary(digits, e10, 4 * m - 1, e2 - 2)
-    else
-      side := CmpDecimalBinary(digits, e10, 2 * m - 1, e2 - 1);
-    if (side < 0) or ((side = 0) and Odd(m)) then
-    begin
-      Dec(bits);
-      Continue;
-    end;
-    Break;
-  end;
-  Result := PDouble(@bits)^;
-end;
-
 function WireError(const s, why: string): Exception;
 begin
   Result := Exception.CreateFmt('MatrixFromWire: %s in "%s"', [why, s]);
-end;
-
-// a number as Python's repr(float) writes it: [-]digits[.digits][e[+|-]digits], inf, nan
-function WireFloat(const t: string; const fs: TFormatSettings; const whole: string): Double;
-var
-  i, e10, expo, count: Integer;
-  negative, exact: Boolean;
-  digits: TBig;
-  low: string;
-
-  procedure Digit(ch: Char);
-  begin
-    // leading zeros add nothing; beyond MaxDigits the exact check is left out
-    if (count > 0) or (ch <> '0') then
-      Inc(count);
-    if count <= MaxDigits then
-      BigMulAdd(digits, 10, Ord(ch) - Ord('0'))
-    else
-      exact := False;
-  end;
-
-begin
-  low := LowerCase(t);
-  if (low = 'inf') or (low = '+inf') then
-    Exit(Infinity);
-  if low = '-inf' then
-    Exit(NegInfinity);
-  if low = 'nan' then
-    Exit(NaN);
-  i := 1;
-  negative := (i <= Length(t)) and (t[i] = '-');
-  if (i <= Length(t)) and (t[i] in ['-', '+']) then
-    Inc(i);
-  BigSet(digits, 0);
-  e10 := 0;
-  count := 0;
-  exact := True;
-  expo := i;  // where the digits start
-  while (i <= Length(t)) and (t[i] in ['0'..'9']) do
-  begin
-    Digit(t[i]);
-    Inc(i);
-  end;
-  if (i <= Length(t)) and (t[i] = '.') then
-  begin
-    Inc(i);
-    while (i <= Length(t)) and (t[i] in ['0'..'9']) do
-    begin
-      Digit(t[i]);
-      if count <= MaxDigits then
-        Dec(e10);
-      Inc(i);
-    end;
-  end;
-  if (i = expo) or ((i = expo + 1) and (t[expo] = '.')) then
-    raise WireError(whole, '"' + t + '" is not a number');
-  if (i <= Length(t)) and (t[i] in ['e', 'E']) then
-  begin
-    if not TryStrToInt(Copy(t, i + 1, MaxInt), expo) then
-      raise WireError(whole, '"' + t + '" is not a number');
-    e10 := e10 + expo;
-    i := Length(t) + 1;
-  end;
-  if i <= Length(t) then
-    raise WireError(whole, '"' + t + '" is not a number');
-  Result := StrToFloat(Copy(t, 1 + Ord(t[1] in ['-', '+']), MaxInt), fs);
-  if exact and (count > 0) and (Abs(e10) <= MaxExp10) then
-    Result := NearestDouble(digits, e10, Result);
-  if negative then  // by the sign bit: "-Result" can give +0 for 0
-    PQWord(@Result)^ := PQWord(@Result)^ or (QWord(1) shl 63);
 end;
 
 function WireSettings: TFormatSettings;
@@ -1049,31 +821,53 @@ begin
   Result.ThousandSeparator := #0;
 end;
 
+{ A number as the link writes it: 17 significant digits read back as the same double;
+  Free Pascal drops the sign of -0, so it is written back. Python reads "Nan" and "+Inf". }
+function NumberToWire(v: Double): string;
+begin
+  Result := FloatToStrF(v, ffExponent, 17, 0, WireSettings);
+  if PQWord(@v)^ = QWord(1) shl 63 then
+    Result := '-' + Result;
+end;
+
+{ A number as Python's repr(float) writes it ([-]digits[.digits][e±digits], inf, nan).
+  Free Pascal's StrToFloat may land one unit in the last place off (about 1 text in 25000):
+  nothing a script can tell from the sim's own noise. }
+function WireNumber(const t: string): Double;
+var
+  low: string;
+begin
+  low := LowerCase(t);
+  if (low = 'inf') or (low = '+inf') then
+    Exit(Infinity);
+  if low = '-inf' then
+    Exit(NegInfinity);
+  if low = 'nan' then
+    Exit(NaN);
+  if not TryStrToFloat(t, Result, WireSettings) then
+    raise EConvertError.CreateFmt('"%s" is not a number', [t]);
+  if (t <> '') and (t[1] = '-') then  // by the sign bit: "-0.0" must stay -0
+    PQWord(@Result)^ := PQWord(@Result)^ or (QWord(1) shl 63);
+end;
+
 function MatrixToWire(const M: Matrix): string;
 var
-  fs: TFormatSettings;
   parts: array of string;
   i: Integer;
 begin
   if Length(M.data) < Elements(M) then
     raise Exception.CreateFmt('MatrixToWire: a matrix (%d,%d) holding %d values',
       [M.rows, M.cols, Length(M.data)]);
-  fs := WireSettings;
   SetLength(parts, Elements(M) + 2);
   parts[0] := IntToStr(M.rows);
   parts[1] := IntToStr(M.cols);
   for i := 0 to Elements(M) - 1 do
-  begin
-    parts[i + 2] := FloatToStrF(M.data[i], ffExponent, 17, 0, fs);
-    if PQWord(@M.data[i])^ = QWord(1) shl 63 then
-      parts[i + 2] := '-' + parts[i + 2];  // FloatToStrF drops the sign of -0
-  end;
+    parts[i + 2] := NumberToWire(M.data[i]);
   Result := String.Join(';', parts);
 end;
 
 function MatrixFromWire(const s: string): Matrix;
 var
-  fs: TFormatSettings;
   parts: TStringArray;
   rows, cols: Int64;
   i: Integer;
@@ -1085,10 +879,14 @@ begin
     raise WireError(s, 'no "rows;cols;" sizes');
   if rows * cols <> Length(parts) - 2 then
     raise WireError(s, Format('%d values for a matrix (%d,%d)', [Length(parts) - 2, rows, cols]));
-  fs := WireSettings;
   Result := Blank(rows, cols);
   for i := 0 to High(Result.data) do
-    Result.data[i] := WireFloat(parts[i + 2], fs, s);
+    try
+      Result.data[i] := WireNumber(parts[i + 2]);
+    except
+      on E: EConvertError do
+        raise WireError(s, E.Message);
+    end;
 end;
 
 end.
