@@ -126,7 +126,7 @@ def _explain(script: Path, output: str) -> str:
         if unknown is not None and m["file"] == _INCLUDED:
             text = (
                 f"{unknown['name']} is neither declared in the script nor one of the SimTwo "
-                "functions the headless host provides (pascal/host/simtwohost.pas)"
+                "functions the headless host provides (pascal/host/*.pas)"
             )
         errors.append(f"{where}: {text}")
     if not errors:

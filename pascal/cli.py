@@ -107,6 +107,7 @@ def _run(args: argparse.Namespace) -> int:
     import scenes
     from pascal.build import compile_script, script_path
     from pascal.devices import open_port, parse_keys, parse_presses
+    from pascal.funclist import reads_constant
     from pascal.lockstep import Host
     from pascal.outputs import write_script_outputs
     from pascal.run import run_script
@@ -127,7 +128,8 @@ def _run(args: argparse.Namespace) -> int:
     keys = parse_keys(args.keys)
     presses = parse_presses(args.press)
     source = script.read_text(encoding="latin-1")
-    wants_bridge = args.bridge if args.bridge is not None else "bridgeport" in source.lower()
+    talks = reads_constant(source, "BridgePort")  # as the shipped scripts find the bridge
+    wants_bridge = args.bridge if args.bridge is not None else talks
     constants = dict(scene.constants)
     binary = compile_script(script)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -178,7 +180,7 @@ def _run(args: argparse.Namespace) -> int:
         if port is not None:
             port.close()
     print(summary)
-    print(f"wrote {args.out}/trajectory.csv, paths.png, summary.md, script.log, sheet.csv")
+    print(f"wrote {args.out}/: {', '.join(sorted(p.name for p in args.out.iterdir()))}")
     if run.error:
         print(f"simtwo-bridge: error: {script}: the script stopped: {run.error}", file=sys.stderr)
         return 1

@@ -11,11 +11,13 @@ SimTwo registers its script API in groups (``Editor.pas``), in the order its
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 from pascal.build import HOST_DIR
+from pascal.funclist import funclist_names
 
 # (group, its first name in funclist.txt): each group runs to the next one's first name.
 GROUPS = [
@@ -202,28 +204,26 @@ def host_names(host_dir: Path = HOST_DIR) -> frozenset[str]:
 
 
 def python_names() -> frozenset[str]:
-    """SimTwo functions the Python sim provides (lower case)."""
+    """The public methods of the Python sim's script API, as spelt there."""
     from sim.simtwo_api import SimTwoAPI
 
-    return frozenset(n.lower() for n in dir(SimTwoAPI) if n[:1].isalpha() and n[0] != "_")
+    return frozenset(n for n in dir(SimTwoAPI) if not n.startswith("_"))
 
 
 def coverage(funclist: Path) -> list[Entry]:
     """Every name of `funclist` (a SimTwo funclist.txt) with its group and provider."""
-    lines = funclist.read_text(encoding="latin-1").splitlines()
-    names = [m[1] for m in (re.match(r"\s*(?:function|procedure)\s+(\w+)", x) for x in lines)
-             if m]  # fmt: skip
+    names = funclist_names(funclist)
     starts = {first: group for group, first in GROUPS}
-    host, python = host_names(), python_names()
-    stubs = _stub_names()
+    host, python, stubs = host_names(), python_names(), sim_functions()
     out, group = [], GROUPS[0][0]
     for name in names:
         group = starts.get(name, group)
         low = name.lower()
         if name in ABSENT:
             entry = Entry(name, group, "absent", ABSENT[name])
-        elif low in stubs:
-            provider = "sim" if low in python else "missing"
+        elif name in stubs:
+            # the Dispatcher calls the method of exactly that name
+            provider = "sim" if name in python else "missing"
             entry = Entry(name, group, provider, HEADLESS.get(name, ""))
         elif name in HEADLESS and low in host:
             entry = Entry(name, group, "headless", HEADLESS[name])
@@ -237,10 +237,12 @@ def coverage(funclist: Path) -> list[Entry]:
     return out
 
 
-def _stub_names() -> frozenset[str]:
-    """Routines of the host that call the sim (their bodies use Call or CallProc)."""
+@functools.cache
+def sim_functions() -> frozenset[str]:
+    """SimTwo's names, as spelt there, of the host's routines that call the sim (their
+    bodies use Call or CallProc): what `pascal.dispatch.Dispatcher` answers."""
     text = (HOST_DIR / "simtwohost.pas").read_text(encoding="latin-1")
     impl = text[text.lower().index("\nimplementation") :]
     found = re.findall(r"(?:function|procedure)\s+(\w+)[^;]*(?:\([^)]*\))?[^;]*;\s*begin\s+"
                        r"(?:Result\s*:=\s*Ret\w+\(Call|CallProc)\(", impl)  # fmt: skip
-    return frozenset(n.lower() for n in found)
+    return frozenset(found)

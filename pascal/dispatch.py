@@ -11,7 +11,6 @@ Only SimTwo's names (CamelCase methods of the API) can be called.
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 from collections.abc import Callable
 from typing import Any
@@ -23,8 +22,13 @@ from sim.api.records import Matrix
 _Converter = Callable[[str], Any]
 
 
+def unhex(word: str) -> bytes:
+    """One hex word of the link as bytes ("-": none)."""
+    return b"" if word == "-" else bytes.fromhex(word)
+
+
 def _unhex(word: str) -> str:
-    return "" if word == "-" else bytes.fromhex(word).decode("latin-1")
+    return unhex(word).decode("latin-1")
 
 
 def hex_text(text: str) -> str:
@@ -32,13 +36,10 @@ def hex_text(text: str) -> str:
     return text.encode("latin-1", "replace").hex().upper() or "-"
 
 
-def _number(value: float) -> str:
-    v = float(value)
-    if math.isnan(v):
-        return "nan"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return repr(v)
+def number(value: float) -> str:
+    """A number as one word of the link: the shortest text that reads back as the same double
+    (``nan``, ``inf`` and ``-inf`` included)."""
+    return repr(float(value))
 
 
 def _matrix(text: str) -> np.ndarray:
@@ -90,12 +91,12 @@ def encode(value: Any) -> list[str]:
     if isinstance(value, int | np.integer):
         return [str(int(value))]
     if isinstance(value, float | np.floating):
-        return [_number(value)]
+        return [number(value)]
     if isinstance(value, str):
         return [hex_text(value)]
     if isinstance(value, np.ndarray):
         m = np.atleast_2d(np.asarray(value, dtype=float))
-        text = ";".join([str(m.shape[0]), str(m.shape[1]), *map(_number, m.ravel())])
+        text = ";".join([str(m.shape[0]), str(m.shape[1]), *map(number, m.ravel())])
         return [hex_text(text)]
     if dataclasses.is_dataclass(value):
         return [w for f in dataclasses.fields(value) for w in encode(getattr(value, f.name))]
@@ -103,29 +104,37 @@ def encode(value: Any) -> list[str]:
 
 
 class Dispatcher:
-    """Answers a host's calls with the methods of `api` (a `SimTwoAPI`)."""
+    """Answers a host's calls with the methods of `api` (a `SimTwoAPI`): only those named in
+    `names` (default: every function the host's stubs call, `pascal.coverage.sim_functions`).
+    `calls` counts the calls answered."""
 
-    def __init__(self, api: object) -> None:
+    def __init__(self, api: object, names: frozenset[str] | None = None) -> None:
+        from pascal.coverage import sim_functions
+
         self.api = api
-        self._converters: dict[str, list[_Converter]] = {}
+        self.names = sim_functions() if names is None else names
+        self.calls = 0
+        self._methods: dict[str, tuple[Callable[..., Any], list[_Converter]]] = {}
 
     def _method(self, name: str) -> tuple[Callable[..., Any], list[_Converter]]:
-        if not name[:1].isupper() or not hasattr(type(self.api), name):
-            raise AttributeError(f"{name}: not a function of the sim's script API")
-        method = getattr(self.api, name)
-        if name not in self._converters:
+        found = self._methods.get(name)
+        if found is None:
+            if name not in self.names or not hasattr(type(self.api), name):
+                raise AttributeError(f"{name}: not a function of the sim's script API")
+            method = getattr(self.api, name)
             hints = typing.get_type_hints(method)
             hints.pop("return", None)
-            self._converters[name] = [_argument(kind) for kind in hints.values()]
-        return method, self._converters[name]
+            found = self._methods[name] = (method, [_argument(kind) for kind in hints.values()])
+        return found
 
     def call(self, name: str, words: list[str]) -> str:
         """The answer line to ``call name words...``."""
+        self.calls += 1
         try:
             method, converters = self._method(name)
             if len(words) != len(converters):
                 raise TypeError(f"{name}: {len(words)} arguments for {len(converters)}")
-            result = method(*(conv(w) for conv, w in zip(converters, words, strict=True)))
+            result = method(*(conv(w) for conv, w in zip(converters, words)))  # noqa: B905
             return " ".join(["ret", *encode(result)])
         except Exception as e:  # every failure stops the script, with its message
             message = str(e) if str(e).startswith(name) else f"{name}: {e}"

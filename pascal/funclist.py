@@ -36,16 +36,25 @@ ord chr succ pred
 LANGUAGE = frozenset(_WORDS.split())
 
 
-def read_funclist(path: str | Path) -> frozenset[str]:
-    """The names (lower case) of the functions and procedures in a funclist.txt."""
-    names = set()
-    for line in Path(path).read_text(encoding="latin-1").splitlines():
-        m = _SIGNATURE.match(line)
-        if m:
-            names.add(m[1].lower())
+def funclist_names(path: str | Path) -> list[str]:
+    """The functions and procedures of a funclist.txt, in its order and spelling."""
+    lines = Path(path).read_text(encoding="latin-1").splitlines()
+    names = [m[1] for m in map(_SIGNATURE.match, lines) if m]
     if not names:
         raise ValueError(f"{path}: no function or procedure signatures")
-    return frozenset(names)
+    return names
+
+
+def read_funclist(path: str | Path) -> frozenset[str]:
+    """The names (lower case) of the functions and procedures in a funclist.txt."""
+    return frozenset(n.lower() for n in funclist_names(path))
+
+
+def reads_constant(source: str, name: str) -> bool:
+    """Whether the script names the scene constant `name` in a string (as in
+    ``GetSceneConstant('BridgePort', 9810)``); comments do not count. Case-insensitive."""
+    quoted = f"'{name.lower()}'"
+    return any(kind == "string" and text.lower() == quoted for kind, text, _ in _tokens(source))
 
 
 def _tokens(source: str) -> list[tuple[str, str, int]]:

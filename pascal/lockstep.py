@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from pascal.build import PascalError
-from pascal.dispatch import Dispatcher
+from pascal.dispatch import Dispatcher, number, unhex
 
 
 class Datagram(NamedTuple):
@@ -42,10 +42,6 @@ class Outcome:
     received: list[bytes] = field(default_factory=list)  # datagrams read before the call
     missing: int = 0  # replies the host waited for in vain
     error: str | None = None  # the exception that stopped the script
-
-
-def _num(v: float) -> str:
-    return repr(float(v))
 
 
 class Host:
@@ -83,11 +79,11 @@ class Host:
         # A thread reads the host's output, so that a hung script cannot hang the sim.
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
-        setup = [f"period {_num(period)}", f"dt {_num(dt)}", f"seed {int(seed)}"]
+        setup = [f"period {number(period)}", f"dt {number(dt)}", f"seed {int(seed)}"]
         if udp is not None:
             setup.append(f"udp {udp[0]} {int(udp[1])} {round(udp_wait * 1000)}")
         for name, value in (constants or {}).items():
-            setup.append(f"const {_word(name)} {_num(value)}")
+            setup.append(f"const {_word(name)} {number(value)}")
         try:
             self._send([*setup, "go"])
             for line in self._until("ready"):
@@ -97,28 +93,29 @@ class Host:
             self.close()
             raise
 
-    def control(self, dispatcher: Dispatcher) -> Outcome:
-        """Run one Control call (Initialize first, on the first), answering the script's
-        calls of the sim's functions with `dispatcher`."""
-        self._send(["step"])
+    def control(self, dispatcher: Dispatcher, t: float) -> Outcome:
+        """Run one Control call (Initialize first, on the first) at simulated time `t` (s,
+        GetTickCount's clock), answering the script's calls of the sim's functions with
+        `dispatcher`."""
+        self._send([f"step {number(t)}"])
         out = Outcome()
+        before = dispatcher.calls
         for line in self._until("done", dispatcher):
             kind, _, rest = line.partition(" ")
             words = rest.split()
             if kind == "log":
-                out.log.append(_unhex(words[0]).decode("latin-1"))
+                out.log.append(unhex(words[0]).decode("latin-1"))
             elif kind == "sent":
-                out.sent.append(Datagram(words[0], int(words[1]), _unhex(words[2])))
+                out.sent.append(Datagram(words[0], int(words[1]), unhex(words[2])))
             elif kind == "recv":
-                out.received.append(_unhex(words[0]))
+                out.received.append(unhex(words[0]))
             elif kind == "missing":
                 out.missing = int(words[0])
             elif kind == "error":
-                out.error = _unhex(words[0]).decode("latin-1")
-            elif kind == "call":
-                out.calls += 1
+                out.error = unhex(words[0]).decode("latin-1")
             else:
                 raise PascalError(f"the script host said {line!r}")
+        out.calls = dispatcher.calls - before
         return out
 
     def close(self) -> None:
@@ -171,13 +168,12 @@ class Host:
             if line is None:
                 raise PascalError(f"the script host exited: {self._stderr()}")
             if line.startswith("fatal "):
-                raise PascalError(f"the script host: {_unhex(line[6:]).decode('latin-1')}")
+                raise PascalError(f"the script host: {unhex(line[6:]).decode('latin-1')}")
             if line == end:
                 return got
             if line.startswith("call ") and dispatcher is not None:
                 _, name, *words = line.split(" ")
                 self._send([dispatcher.call(name, words)])
-                got.append("call")
                 continue
             got.append(line)
 
@@ -196,7 +192,3 @@ def _word(name: str) -> str:
     if not name or any(c.isspace() for c in name):
         raise PascalError(f"the name {name!r} cannot be passed to the script host")
     return name
-
-
-def _unhex(text: str) -> bytes:
-    return b"" if text == "-" else bytes.fromhex(text)

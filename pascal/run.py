@@ -110,7 +110,7 @@ def run_script(
     outcome: list[Outcome] = []
 
     def controller(api: SimTwoAPI) -> None:
-        outcome.append(host.control(dispatcher))
+        outcome.append(host.control(dispatcher, sim.time))
 
     # SimTwo's first script call comes once a script period of physics has run
     end = sim.calls + round(seconds / sim.period)
@@ -146,11 +146,12 @@ def run_script(
                     run.queries += 1
                 except ProtocolError:
                     pass
-        visits.update(t, true)
+        if route.waypoints:
+            visits.update(t, true)
+            still = odometry is None or all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST
+                                            for a in (0, 1))  # fmt: skip
+            rest = rest + sim.period if still else 0.0
         waypoints.append(len(visits.reached))
-        still = odometry is None or all(abs(sim.api.GetAxisSpeed(robot, a)) < AT_REST
-                                        for a in (0, 1))  # fmt: skip
-        rest = rest + sim.period if still else 0.0
         if progress is not None:
             progress(t)
         if result.error is not None:

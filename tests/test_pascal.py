@@ -52,7 +52,7 @@ def sim(bundled):
 def control(host: Host, sim) -> Outcome:
     """One script period of `sim` whose Control call is the host's."""
     out = []
-    sim.step(lambda api: out.append(host.control(Dispatcher(api))))
+    sim.step(lambda api: out.append(host.control(Dispatcher(api), sim.time)))
     return out[0]
 
 
@@ -110,8 +110,8 @@ begin
   SetAxisVoltageRef(0, 0, p.x * 10);
   if n = 1 then
     SetAxisVoltageRef(0, 1, GetSceneConstant('gain', 3) + GetAxisOdo(0, 1));
-  WriteLn(Format('%d %.3f %.3f %d %.4f', [n, ScriptPeriod(), Time,
-    GetAxisIndex(GetRobotIndex('AGV'), 'RightAxis', 0), GetRobotTheta(0)]));
+  WriteLn(Format('%d %.3f %.3f %d %.4f %d', [n, ScriptPeriod(), Time,
+    GetAxisIndex(GetRobotIndex('AGV'), 'RightAxis', 0), GetRobotTheta(0), GetTickCount()]));
   if n = 3 then
     SetAxisVoltageRef(0, 5, 1.0);  // there is no axis 5: SimTwo stops the script
 end;
@@ -124,7 +124,7 @@ def test_the_host_runs_control_once_per_step_with_simtwos_semantics(cache, tmp_p
     with open_host(binary, constants={"GAIN": 2.5}, udp=None) as host:
         x, theta = sim.pose().x, sim.pose().theta
         first = control(host, sim)
-        assert first.log == ["initialized", f"1 0.040 0.000 1 {theta:.4f}"]
+        assert first.log == ["initialized", f"1 0.040 0.000 1 {theta:.4f} 0"]
         # the calls reached the sim: the references it applied for this period
         assert states[0].volts_ref == pytest.approx(10 * x)
         assert states[1].volts_ref == pytest.approx(2.5)
@@ -132,6 +132,7 @@ def test_the_host_runs_control_once_per_step_with_simtwos_semantics(cache, tmp_p
         # references are reset before every call: axis 1 was set in the first call only
         assert states[1].volts_ref == 0.0
         assert second.log[0].startswith("2 0.040 0.001 1 ")  # Time: calls × the physics step
+        assert second.log[0].endswith(" 40")  # GetTickCount: the sim's milliseconds
         third = control(host, sim)
         assert third.error is not None and "SetAxisVoltageRef" in third.error
         assert "axis 5" in third.error

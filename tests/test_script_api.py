@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pascal.build import PascalError
-from pascal.coverage import coverage
+from pascal.coverage import coverage, sim_functions
 from pascal.devices import FilePort, key_codes, parse_keys, parse_presses
 from pascal.dispatch import Dispatcher, encode, hex_text
 from sim.api.records import TAxisState, TPoint3D
@@ -38,7 +38,11 @@ def test_sheet_cells_parse_as_simtwos():
     assert sheet.cell(2, 1).button and sheet.cell(2, 1).value == 0
     assert sheet.cell(2, 2).value == 0 and sheet.cell(2, 2).text == "Manual"
     assert sheet.cell(9, 9).text == "" and sheet.cell(9, 9).value == 0  # an unset cell
-    assert sheet.last_state() == [(1, 1, "2.5"), (1, 2, "=RC(1,1)*4+1"), (2, 1, "[Go]"),
+    sheet.set(1, 1, "3", 0.0)
+    assert sheet.cell(1, 2).value == 11.0  # formulas wait for RefreshSheets, as in SimTwo
+    sheet.refresh()
+    assert sheet.cell(1, 2).value == 13.0
+    assert sheet.last_state() == [(1, 1, "3"), (1, 2, "=RC(1,1)*4+1"), (2, 1, "[Go]"),
                                   (2, 2, "Manual")]  # fmt: skip
 
 
@@ -107,9 +111,17 @@ def test_keys_follow_the_timeline(api):
     assert parse_presses(["2=11,3", "1.5=4,5"]) == [(1.5, 4, 5), (2.0, 11, 3)]
 
 
-def test_the_serial_port(api, tmp_path, caplog):
+def test_the_serial_port(bundled, tmp_path, caplog):
+    from sim.simulator import Sim
+
+    with Sim(bundled, image_size=(64, 48)) as sim:
+        check_serial_port(sim.api, tmp_path, caplog)
+
+
+def check_serial_port(api, tmp_path, caplog):
     assert api.ReadComPort() == ""  # no port bound: empty, with one warning
-    assert "none is bound" in caplog.text
+    assert api.ReadComPort() == ""
+    assert caplog.text.count("none is bound") == 1
     (tmp_path / "rx").write_bytes(b"M000000C8")
     api.serial = FilePort(tmp_path / "rx")
     assert api.ReadComPort() == "M000000C8"
@@ -142,6 +154,17 @@ def test_the_dispatcher_converts_by_annotation(api):
     assert d.call("GetRobotX", ["9"]).startswith("err ")
     assert bytes.fromhex(d.call("__init__", []).split()[1]).decode().startswith("__init__")
     assert d.call("GetRCValue", ["1"]).startswith("err ")
+
+
+def test_every_function_the_host_stubs_call_is_answered(api):
+    d = Dispatcher(api)
+    names = sim_functions()
+    assert len(names) > 170 and {"setModbusCoil", "GetSolidPos", "SetRCValue"} <= names
+    for name in names:
+        d._method(name)  # resolves, with a conversion for each argument
+    assert d.call("setModbusCoil", ["7", "1"]) == "ret"  # SimTwo's lower-case names too
+    assert d.call("getModbusCoil", ["7"]) == "ret 1"
+    assert d.call("hold_keys", ["-"]).startswith("err ")  # not one of SimTwo's
 
 
 def test_records_and_matrices_encode_in_simtwos_order():

@@ -268,6 +268,7 @@ var
   period: Double = 0.04;
   physicsDt: Double = 0.001;
   calls: LongInt = 0;
+  simTime: Double = 0;  // s of simulated time at this Control call (the sim's "step T")
   reply: TStringList;  // what this Control call answers, line by line
   udpSocket: LongInt = -1;
   udpWaitMs: LongInt = 0;
@@ -335,6 +336,14 @@ begin
   Result.DelimitedText := line;
 end;
 
+function Bool(b: Boolean): string;
+begin
+  if b then
+    Result := '1'
+  else
+    Result := '0';
+end;
+
 function ArgWord(const v: TVarRec): string;
 begin
   case v.VType of
@@ -343,7 +352,7 @@ begin
     vtQWord: Result := IntToStr(v.VQWord^);
     vtExtended: Result := NumberToWire(v.VExtended^);
     vtCurrency: Result := NumberToWire(v.VCurrency^);
-    vtBoolean: if v.VBoolean then Result := '1' else Result := '0';
+    vtBoolean: Result := Bool(v.VBoolean);
     vtChar: Result := Hex(v.VChar);
     vtWideChar: Result := Hex(AnsiString(WideString(v.VWideChar)));
     vtString: Result := Hex(v.VString^);
@@ -535,13 +544,6 @@ begin
   end;
 end;
 
-function Bool(b: Boolean): string;
-begin
-  if b then
-    Result := '1'
-  else
-    Result := '0';
-end;
 
 // Records the script passes: their fields joined by ';', in SimTwo's order.
 function AxisStateWire(const s: TAxisState): string;
@@ -1503,7 +1505,7 @@ end;
 function GetTickCount: LongWord;
 begin
   // Simulated milliseconds, so that runs repeat; SimTwo gives the wall clock's.
-  Result := Round(calls * period * 1000);
+  Result := Round(simTime * 1000);
 end;
 
 function random01: Double;
@@ -1751,8 +1753,8 @@ begin
     System.ReadLn(Input, line);
     if line = 'quit' then
       Break;
-    if line <> 'step' then
-      LinkFatal('expected "step", got "' + line + '"');
+    if (Copy(line, 1, 5) <> 'step ') or not TryStrToFloat(Copy(line, 6, MaxInt), simTime) then
+      LinkFatal('expected "step T", got "' + line + '"');
     reply.Clear;
     sentThisCall := 0;
     try

@@ -53,8 +53,8 @@ class Sheet:
             return
         cell = Cell(text=text, back_color=old.back_color if old else None)
         s = text.strip()
-        if s.startswith("=") and len(s) > 1:
-            cell.value = self._formula(s[1:])
+        if _formula_of(s) is not None:
+            cell.value = self._evaluate(_formula_of(s))
         elif len(s) >= 2 and s[0] == "[" and s[-1] == "]":
             cell.button = True
         else:
@@ -62,7 +62,16 @@ class Sheet:
         self.cells[(r, c)] = cell
         self.history.append((t, r, c, text))
 
-    def _formula(self, expression: str) -> float:
+    def refresh(self) -> None:
+        """Recompute every formula (SimTwo recomputes in dependency order; here, twice in
+        cell order, which settles chains of two)."""
+        for _ in range(2):
+            for cell in self.cells.values():
+                expression = _formula_of(cell.text.strip())
+                if expression is not None:
+                    cell.value = self._evaluate(expression)
+
+    def _evaluate(self, expression: str) -> float:
         text = _RC.sub(lambda m: repr(self.cell(int(m[1]), int(m[2])).value), expression)
         try:
             return evaluate(text)
@@ -90,6 +99,11 @@ class Sheet:
     def last_state(self) -> list[tuple[int, int, str]]:
         """(row, col, text) of every cell with text, by row then column."""
         return [(r, c, cell.text) for (r, c), cell in sorted(self.cells.items()) if cell.text]
+
+
+def _formula_of(s: str) -> str | None:
+    """The expression of a formula cell's (stripped) text ``=expr``, else None."""
+    return s[1:] if s.startswith("=") and len(s) > 1 else None
 
 
 def _number(s: str) -> float:
@@ -138,13 +152,8 @@ class SheetAPI(APIBase):
                 cell.value = 0.0
 
     def RefreshSheets(self) -> None:
-        """Recompute every formula (SimTwo recomputes in dependency order; here, twice in
-        cell order, which settles chains of two)."""
-        for _ in range(2):
-            for key, cell in self.sheet.cells.items():
-                s = cell.text.strip()
-                if s.startswith("=") and len(s) > 1:
-                    self.sheet.cells[key].value = self.sheet._formula(s[1:])
+        """Recompute every formula of the sheet."""
+        self.sheet.refresh()
 
     def RangeToMatrix(self, r: int, c: int, rows: int, cols: int) -> Matrix:
         """The values of the `rows` × `cols` block whose top-left cell is (r, c)."""
