@@ -95,24 +95,7 @@ def build_bodies(scene: Scene, client: int, scratch: Path) -> SceneBodies:
     """Create every body of `scene` in PyBullet client `client`, in a fixed order (the same
     scene gives the same body ids). scratch: a folder for the texture and mesh files PyBullet
     loads, which must outlive the client's use of them."""
-    return _Builder(scene, client, scratch).build()
-
-
-def build_thing(
-    client: int, solid: Solid, key: VisualKey, *, mesh: Path | None = None, scale: float = 1.0
-) -> tuple[int, Visual | None]:
-    """A free body for `solid` (a thing added by a script, or rebuilt to show a mesh), at
-    `solid.pose`: its body id and the visual of its shape under `key` (None when not drawn).
-    mesh: an OBJ or STL file drawn instead of the shape, scaled by `scale`."""
-    builder = _Builder(Scene(folder=Path()), client, Path())
-    body = builder.free_solid(-1, solid, key, mesh=mesh, mesh_scale=scale)
-    return body, builder.visuals.get(key)
-
-
-def build_obstacle(client: int, obstacle: Obstacle, key: VisualKey) -> tuple[int, Visual | None]:
-    """A static body for an obstacle added by a script: its body id and visual under `key`."""
-    builder = _Builder(Scene(folder=Path()), client, Path())
-    return builder.obstacle(obstacle, key), builder.visuals.get(key)
+    return Builder(scene, client, scratch).build()
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,8 +110,14 @@ class _Part:
     key: VisualKey | None = None
 
 
-class _Builder:
-    """The bodies of one scene as they are created, with the textures loaded so far."""
+class Builder:
+    """The bodies of one scene as they are created, with the textures loaded so far.
+
+    `build` makes the scene's bodies; `thing` and `added_obstacle` make those a script adds
+    or rebuilds later. One builder serves a world for its whole life, so that its texture
+    and mesh files all go to its scratch folder, numbered on, and each texture file is
+    loaded into PyBullet once.
+    """
 
     def __init__(self, scene: Scene, client: int, scratch: Path) -> None:
         self.scene = scene
@@ -168,8 +157,24 @@ class _Builder:
         things = tuple(
             self.free_solid(-1, thing, ("thing", i)) for i, thing in enumerate(self.scene.things)
         )
-        return SceneBodies(tuple(static), obstacles, robots, self.solids, self.joint_links,
-                           things, tuple(ids), self.visuals)  # fmt: skip
+        return SceneBodies(tuple(static), obstacles, robots, dict(self.solids),
+                           dict(self.joint_links), things, tuple(ids),
+                           dict(self.visuals))  # fmt: skip
+
+    def thing(
+        self, solid: Solid, key: VisualKey, *, mesh: Path | None = None, scale: float = 1.0
+    ) -> tuple[int, Visual | None]:
+        """A free body for `solid` (a thing added by a script, or rebuilt to show a mesh), at
+        `solid.pose`: its body id and the visual of its shape under `key` (None when not
+        drawn). mesh: an OBJ or STL file drawn instead of the shape, scaled by `scale`."""
+        body = self.free_solid(-1, solid, key, mesh=mesh, mesh_scale=scale)
+        return body, self.visuals.pop(key, None)  # the world keeps it from here on
+
+    def added_obstacle(self, obstacle: Obstacle, key: VisualKey) -> tuple[int, Visual | None]:
+        """A static body for an obstacle added by a script: its body id and visual under
+        `key`."""
+        body = self.obstacle(obstacle, key)
+        return body, self.visuals.pop(key, None)
 
     def obstacle(self, ob: Obstacle, key: VisualKey) -> int:
         part = _Part(ob.shape, Pose3D(), ob.look, key=key)

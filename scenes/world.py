@@ -13,7 +13,7 @@ import numpy as np
 
 from scenes._pybullet import pb
 from scenes._quiet import quiet_stdout
-from scenes.build import Visual, VisualKey, build_bodies, build_obstacle, build_thing
+from scenes.build import Builder, Visual, VisualKey
 from scenes.camera import (
     RENDERERS,
     SIMTWO_HEIGHT,
@@ -93,7 +93,10 @@ class World:
         try:
             if renderer == "egl":
                 self._plugin = load_egl(self.client)
-            self._bodies = build_bodies(scene, self.client, Path(self._tmp.name))
+            # One builder for the world's life: things and obstacles added or rebuilt later
+            # write their files to the same scratch folder and reuse the loaded textures.
+            self._builder = Builder(scene, self.client, Path(self._tmp.name))
+            self._bodies = self._builder.build()
         except pb.error as e:
             self.close()
             raise RuntimeError(f"PyBullet could not build scene {scene.folder}: {e}") from e
@@ -164,7 +167,7 @@ class World:
 
     def add_thing(self, solid: Solid) -> int:
         """A free body for `solid` at `solid.pose`, appended to the things: its index."""
-        body, visual = build_thing(self.client, solid, ("added", len(self._visuals)))
+        body, visual = self._builder.thing(solid, ("added", len(self._visuals)))
         self._things.append(body)
         self._set_visual(("thing-body", body), visual)
         return len(self._things) - 1
@@ -180,8 +183,8 @@ class World:
         pos, orn = pb.getBasePositionAndOrientation(old, physicsClientId=self.client)
         lin, ang = pb.getBaseVelocity(old, physicsClientId=self.client)
         placed = replace(solid, pose=Pose3D(position=pos, quaternion=orn))
-        body, visual = build_thing(self.client, placed, ("added", len(self._visuals)),
-                                   mesh=mesh, scale=scale)  # fmt: skip
+        body, visual = self._builder.thing(placed, ("added", len(self._visuals)), mesh=mesh,
+                                           scale=scale)  # fmt: skip
         pb.resetBaseVelocity(body, lin, ang, physicsClientId=self.client)
         self._remove_body(old)
         self._things[index] = body
@@ -194,7 +197,7 @@ class World:
 
     def add_obstacle(self, obstacle: Obstacle) -> int:
         """A static body for `obstacle`, appended to the obstacles: its index."""
-        body, visual = build_obstacle(self.client, obstacle, ("added", len(self._visuals)))
+        body, visual = self._builder.added_obstacle(obstacle, ("added", len(self._visuals)))
         self._obstacles.append(body)
         self._set_visual(("obstacle-body", body), visual)
         return len(self._obstacles) - 1

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from helpers import BAD_TEXTURES, write
@@ -136,3 +138,28 @@ def test_egl_refuses_frames_larger_than_its_window(bundled: scenes.Scene) -> Non
     # The ambiguity judge draws SimTwo's 640×480 frame: ×5 is 3200 px wide.
     with pytest.raises(ValueError, match="3200×2400 px exceed the EGL plugin's 2560×2048"):
         scenes.World(bundled, width=224, height=168, renderer="egl", supersample=5)
+
+
+def test_rebuilt_things_write_only_to_the_worlds_scratch_folder(tmp_path, monkeypatch) -> None:
+    # A textured thing rebuilt twice (SetThingSize, MeshThing): its texture and box mesh go to
+    # the world's own scratch folder, never the current directory, and the texture file is
+    # written and loaded once for the world's life.
+    folder, cwd = tmp_path / "scene", tmp_path / "cwd"
+    folder.mkdir()
+    cwd.mkdir()
+    write(
+        folder,
+        scene__xml="<scene><things file='t.xml'/></scene>",
+        t__xml="""<things><cuboid><ID value='box'/><size x='0.1' y='0.1' z='0.1'/>
+  <pos x='0' y='0' z='0.05'/><texture name='tex.png' scale='1'/></cuboid></things>""",
+    )
+    cv2.imwrite(str(folder / "tex.png"), np.full((4, 4, 3), 200, np.uint8))
+    scene = scenes.load(folder)
+    monkeypatch.chdir(cwd)
+    with scenes.World(scene, width=16, height=12) as world:
+        scratch = Path(world._tmp.name)
+        world.rebuild_thing(0, scene.things[0])
+        world.rebuild_thing(0, scene.things[0])
+        files = sorted(p.name for p in scratch.iterdir())
+    assert list(cwd.iterdir()) == []
+    assert files == ["box1.obj", "box2.obj", "box3.obj", "texture0.png"]
