@@ -158,3 +158,30 @@ def wrap_angles(a: np.ndarray) -> np.ndarray:
     """Angles (rad, any shape) wrapped to (-pi, pi], as wrap_angle; NaN stays NaN."""
     w = np.remainder(np.asarray(a, dtype=float) + math.pi, math.tau) - math.pi
     return np.where(w == -math.pi, math.pi, w)
+
+
+def simtwo_fmod(x: float, d: float) -> float:
+    """SimTwo's ``Utils.FMod``: Frac(x / d)·d, the remainder with the sign of x (computed as
+    SimTwo computes it, so that the Pascal host's Utils and this agree to the bit)."""
+    q = x / d
+    return (q - math.trunc(q)) * d
+
+
+def normalize_angle(a: float) -> float:
+    """`a` (rad) wrapped to [−π, π), as SimTwo's ``Utils.NormalizeAngle``: +π and −π both
+    give −π."""
+    w = simtwo_fmod(a + math.pi, math.tau)
+    return w + math.pi if w < 0 else w - math.pi
+
+
+def diff_angle(a1: float, a2: float) -> float:
+    """a1 − a2 (rad) wrapped to [−π, π], as SimTwo's ``Utils.DiffAngle``: the remainder of
+    the difference keeps its sign and is moved by 2π only when beyond π, so both ends stay
+    (DiffAngle(π, 0) = π, DiffAngle(0, π) = −π). SimTwo's pidposition controller takes its
+    shortest-angle error this way."""
+    d = a1 - a2
+    if d < 0:
+        d = -simtwo_fmod(-d, math.tau)
+        return d + math.tau if d < -math.pi else d
+    d = simtwo_fmod(d, math.tau)
+    return d - math.tau if d > math.pi else d

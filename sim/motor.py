@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, field
 
 from scenes.model import Controller, Drive
+from scenes.transforms import diff_angle
 
 MAX_CURRENT_STEP = 0.5  # A per physics step: SimTwo's slew limit
 SPEED_LAMBDA = 0.95  # SimTwo's speed filter: f ← (1 − λ)·ω + λ·f every step
@@ -89,17 +90,6 @@ def filter_speed(state: AxisState, omega: float) -> float:
     speed (the unit of omega)."""
     state.filt_speed = (1.0 - SPEED_LAMBDA) * omega + SPEED_LAMBDA * state.filt_speed
     return state.filt_speed
-
-
-def diff_angle(a1: float, a2: float) -> float:
-    """a1 − a2 (rad) wrapped to [−π, π] as SimTwo's ``Utils.DiffAngle`` wraps it: the sign of
-    the difference kept, ±π kept."""
-    d = a1 - a2
-    if d < 0:
-        d = -math.fmod(-d, math.tau)
-        return d + math.tau if d < -math.pi else d
-    d = math.fmod(d, math.tau)
-    return d - math.tau if d > math.pi else d
 
 
 def pid_output(ctrl: Controller, pid: PIDState, ref: float, error: float) -> float:

@@ -17,8 +17,10 @@ import pytest
 from helpers import write
 
 import scenes
+from scenes.transforms import diff_angle, normalize_angle
 from sim.api.base import ScriptError
 from sim.api.records import TAxisPoint, TAxisState, TFrictionDef, TMotorControllerPars, TMotorPars
+from sim.api.utilities import UtilitiesAPI
 from sim.simulator import Sim
 
 CONTROLLER = "mode='pidspeed' kp='0.5' ki='0.1' kd='0.2' kf='0.3' active='1' period='10'"
@@ -308,3 +310,20 @@ def test_axis_trajectory_points_are_a_list_per_axis(tmp_path: Path) -> None:
             api.GetAxisTrajPoint(0, 0, 2)
         api.ClearAxisTrajPoints(0, 0)
         assert api.CountAxisTrajPoints(0, 0) == 0
+
+
+def test_angle_helpers_are_simtwos_utils() -> None:
+    # Utils.pas: NormalizeAngle = FMod(a + π, 2π) ∓ π, so [−π, π) (π and −π give −π);
+    # DiffAngle keeps the remainder's sign and moves it by 2π only beyond π, so ±π stay.
+    # The script API's helpers and the pidposition controller use the same pair.
+    for wrap in (normalize_angle, UtilitiesAPI.NormalizeAngle):
+        assert wrap(math.pi) == pytest.approx(-math.pi, abs=1e-12)
+        assert wrap(-math.pi) == pytest.approx(-math.pi, abs=1e-12)
+        assert wrap(7.0) == pytest.approx(7.0 - 2 * math.pi, abs=1e-12)
+        assert wrap(-3 * math.pi / 2) == pytest.approx(math.pi / 2, abs=1e-12)
+    for diff in (diff_angle, UtilitiesAPI.DiffAngle):
+        assert diff(math.pi, 0.0) == pytest.approx(math.pi, abs=1e-12)
+        assert diff(0.0, math.pi) == pytest.approx(-math.pi, abs=1e-12)
+        assert diff(3.0, -3.0) == pytest.approx(6.0 - 2 * math.pi, abs=1e-12)
+        assert diff(0.1, 2 * math.pi - 0.1) == pytest.approx(0.2, abs=1e-12)
+        assert diff(-7.0, 0.0) == pytest.approx(-7.0 + 2 * math.pi, abs=1e-12)

@@ -6,14 +6,10 @@ from __future__ import annotations
 import logging
 import math
 
+from scenes.transforms import diff_angle, normalize_angle
 from sim.api.base import APIBase
 
 log = logging.getLogger("simtwo.script")
-
-
-def normalize_angle(a: float) -> float:
-    """`a` wrapped to [−π, π), as SimTwo's ``Utils.NormalizeAngle``."""
-    return (a + math.pi) % math.tau - math.pi
 
 
 class UtilitiesAPI(APIBase):
@@ -33,13 +29,14 @@ class UtilitiesAPI(APIBase):
 
     @staticmethod
     def NormalizeAngle(ang: float) -> float:
-        """`ang` wrapped to [−π, π)."""
+        """`ang` wrapped to [−π, π) (SimTwo's Utils: ±π give −π)."""
         return normalize_angle(ang)
 
     @staticmethod
     def DiffAngle(a1: float, a2: float) -> float:
-        """a1 − a2 wrapped to [−π, π)."""
-        return normalize_angle(a1 - a2)
+        """a1 − a2 wrapped to [−π, π] (SimTwo's Utils: DiffAngle(π, 0) = π,
+        DiffAngle(0, π) = −π)."""
+        return diff_angle(a1, a2)
 
     @staticmethod
     def ATan2(y: float, x: float) -> float:
