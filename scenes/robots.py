@@ -36,6 +36,7 @@ from scenes.transforms import pose_from, rot_ray, rot_xyz, rot_y, rot_z
 from scenes.xmlfiles import SceneFiles
 from scenes.xmlvalues import Reader, run_defines
 
+CONTROLLER_MODES = ("pidspeed", "pidposition", "state")  # as a robot file names them
 _ROBOT_TAGS = {"kind", "defines", "solids", "wheels", "shells", "sensors", "tools", "articulations"}
 _SHELL_TAGS = ("cuboid", "cylinder", "sphere", "camera")
 _KINDS = ("omni3", "omni4", "wheelchair", "humanoid", "belt")
@@ -160,15 +161,19 @@ def _drive(r: Reader, el: etree._Element, d: Drive, suffix: str = "") -> Drive:
         el, "encoder", {"ppr": d.encoder_ppr, "mean": d.encoder_mean, "stdev": d.encoder_stdev}
     )
     c = d.controller
-    gains = r.reals(
-        el,
-        "controller",
-        {"kp": c.kp, "ki": c.ki, "kd": c.kd, "kf": c.kf, "period": c.period * 1000},
-    )  # the XML's period is in milliseconds
+    gains = r.reals(el, "controller" + suffix, {"kp": c.kp, "ki": c.ki, "kd": c.kd, "kf": c.kf,
+                                       "period": c.period * 1000})  # fmt: skip
+    period = gains.pop("period")  # the XML's is in milliseconds
     mode, on = c.mode, c.active
-    for child in r.children(el, "controller"):
-        # SimTwo resets the mode to pidspeed for a <controller> without one.
-        mode = (child.get("mode") or "pidspeed").strip().lower()
+    for child in r.children(el, "controller" + suffix):
+        # SimTwo resets the mode to pidspeed for a <controller> without one, and compares
+        # the name as written: any other (StateFeedback, PIDSpeed) keeps the mode it had.
+        named = (child.get("mode") or "pidspeed").strip()
+        if named in CONTROLLER_MODES:
+            mode = named
+        else:
+            r.warn(child, "ignored", f"<controller mode={named!r}>: SimTwo knows only "
+                   f"{', '.join(CONTROLLER_MODES)} (as written) and keeps mode {mode}")  # fmt: skip
         on = r.boolean(child, "active", on)
     friction = r.reals(el, "friction" + suffix, {"bv": d.friction_bv, "fc": d.friction_fc})
     spring = r.reals(
@@ -180,15 +185,7 @@ def _drive(r: Reader, el: etree._Element, d: Drive, suffix: str = "") -> Drive:
         encoder_ppr=round(encoder["ppr"]),
         encoder_mean=encoder["mean"],
         encoder_stdev=encoder["stdev"],
-        controller=Controller(
-            mode=mode,
-            kp=gains["kp"],
-            ki=gains["ki"],
-            kd=gains["kd"],
-            kf=gains["kf"],
-            period=gains["period"] / 1000,
-            active=on,
-        ),
+        controller=Controller(mode=mode, active=on, **gains, period=period / 1000),
         friction_bv=friction["bv"],
         friction_fc=friction["fc"],
         spring_k=spring["k"],

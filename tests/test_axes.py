@@ -327,3 +327,12 @@ def test_angle_helpers_are_simtwos_utils() -> None:
         assert diff(3.0, -3.0) == pytest.approx(6.0 - 2 * math.pi, abs=1e-12)
         assert diff(0.1, 2 * math.pi - 0.1) == pytest.approx(0.2, abs=1e-12)
         assert diff(-7.0, 0.0) == pytest.approx(-7.0 + 2 * math.pi, abs=1e-12)
+
+
+def test_a_controller_mode_simtwos_loader_does_not_know_keeps_pidspeed(tmp_path: Path) -> None:
+    # The robot file's StateFeedback is SetMotorControllerMode's name, not the loader's: the
+    # joint keeps its pidspeed, which GetMotorControllerMode reports; the script may set it.
+    with _spinner(tmp_path, controller="mode='StateFeedback' active='1'") as sim:
+        assert sim.api.GetMotorControllerMode(0, 0) == "PIDSpeed"
+        sim.api.SetMotorControllerMode(0, 0, "StateFeedback")
+        assert sim.api.GetMotorControllerMode(0, 0) == "State"

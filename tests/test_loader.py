@@ -457,3 +457,33 @@ def test_bad_config_values_are_warnings(tmp_path: Path) -> None:
     assert s.environment == scenes.Environment()  # SimTwo's form defaults stay
     assert [w.file for w in s.warnings] == ["params.cfg", "params.cfg", "config_Params.ini",
                                             "config_Params.ini"]  # fmt: skip
+
+
+MODE_ROBOT = """<robot><solids>
+  <cuboid><ID value='Base'/><size x='0.2' y='0.2' z='0.1'/><pos x='0' y='0' z='0.05'/></cuboid>
+  <cylinder><ID value='Disc'/><size x='0.05' y='0.05' z='0.02'/><pos x='0' y='0' z='0.2'/>
+  </cylinder></solids><articulations>{joints}</articulations></robot>"""
+MODE_JOINT = """<joint><ID value='J{i}'/><type value='Hinge'/><connect B1='Disc' B2='Base'/>
+  <pos x='0' y='0' z='0.2'/><axis x='0' y='0' z='1'/>{controllers}</joint>"""
+
+
+def test_controller_modes_are_read_as_simtwo_compares_them(tmp_path: Path) -> None:
+    # Viewer.pas compares <controller mode> as written with pidspeed, pidposition and state;
+    # any other name (SetMotorControllerMode's StateFeedback, another case) keeps the mode
+    # the joint had, and a <controller> without a mode resets it to pidspeed.
+    cases = [
+        ("<controller mode='state'/>", "state"),
+        ("<controller mode='pidposition'/><controller mode='StateFeedback'/>", "pidposition"),
+        ("<controller mode='PIDPosition'/>", "pidspeed"),
+        ("<controller mode='state'/><controller/>", "pidspeed"),
+        # a hinge's second-axis controller is <controller2>: not this axis'
+        ("<controller mode='state'/><controller2 mode='pidposition'/>", "state"),
+    ]
+    joints = "".join(MODE_JOINT.format(i=i, controllers=c) for i, (c, _) in enumerate(cases))
+    write(tmp_path, scene__xml="<scene><robot><body file='r.xml'/></robot></scene>",
+          r__xml=MODE_ROBOT.format(joints=joints))  # fmt: skip
+    s = scenes.load(tmp_path)
+    modes = [j.drive.controller.mode for j in s.robots[0].joints]
+    assert modes == [mode for _, mode in cases]
+    assert [w.line for w in s.warnings] == [6, 7]  # StateFeedback, PIDPosition
+    assert all("keeps mode" in w.message for w in s.warnings)
