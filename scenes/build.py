@@ -78,7 +78,9 @@ class SceneBodies:
     index, name), joint_links giving the (body, link) whose joint is that joint. things: the
     body of each of `Scene.things`, in order; obstacle_ids: the body of each of
     `Scene.obstacles`, in order, None for one without volume (it has no body); visuals: by
-    visual key (module docstring).
+    visual key (module docstring); anchored: the robot multibodies whose base is a massless
+    anchor fixed at the world, their link 0 being the solid joined to the world, at the
+    anchor when the joint is at 0.
     """
 
     static: tuple[int, ...]
@@ -89,6 +91,7 @@ class SceneBodies:
     things: tuple[int, ...] = ()
     obstacle_ids: tuple[int | None, ...] = ()
     visuals: dict[VisualKey, Visual] = field(default_factory=dict)
+    anchored: frozenset[int] = frozenset()
 
 
 def build_bodies(scene: Scene, client: int, scratch: Path) -> SceneBodies:
@@ -128,6 +131,7 @@ class Builder:
         self.solids: dict[tuple[int, str], SolidRef] = {}
         self.joint_links: dict[tuple[int, str], tuple[int, int]] = {}
         self.visuals: dict[VisualKey, Visual] = {}
+        self.anchored: set[int] = set()
 
     def build(self) -> SceneBodies:
         c = self.client
@@ -158,8 +162,8 @@ class Builder:
             self.free_solid(-1, thing, ("thing", i)) for i, thing in enumerate(self.scene.things)
         )
         return SceneBodies(tuple(static), obstacles, robots, dict(self.solids),
-                           dict(self.joint_links), things, tuple(ids),
-                           dict(self.visuals))  # fmt: skip
+                           dict(self.joint_links), things, tuple(ids), dict(self.visuals),
+                           frozenset(self.anchored))  # fmt: skip
 
     def thing(
         self, solid: Solid, key: VisualKey, *, mesh: Path | None = None, scale: float = 1.0
@@ -171,8 +175,7 @@ class Builder:
         return body, self.visuals.pop(key, None)  # the world keeps it from here on
 
     def added_obstacle(self, obstacle: Obstacle, key: VisualKey) -> tuple[int, Visual | None]:
-        """A static body for an obstacle added by a script: its body id and visual under
-        `key`."""
+        """A static body for an obstacle a script adds: its body id and visual under `key`."""
         body = self.obstacle(obstacle, key)
         return body, self.visuals.pop(key, None)
 
@@ -418,6 +421,8 @@ class Builder:
             self.record_visuals(body, link, parts)
         if world is None:
             self.solids[(index, root.name)] = SolidRef(body, -1, Pose3D())
+        else:
+            self.anchored.add(body)
         for link, (_, joint) in enumerate(links):
             self.joint_links[(index, joint.name)] = (body, link)
             self.limit(body, link, joint)

@@ -347,15 +347,19 @@ class World:
 
     def place_solids(self, robot: int, targets: list[Pose3D]) -> None:
         """Move robot `robot`'s solids to `targets` (one world pose per solid, in the robot's
-        order, as `scenes.placement` computes them) and stop them."""
+        order, as `scenes.placement` computes them) and stop them: each multibody's base
+        moves rigidly, its links keeping their joint angles. A multibody fixed to the world
+        moves its anchor with the solid joined to the world (its link 0), as SimTwo
+        re-anchors such a joint where its solid now is."""
         model = self.scene.robots[robot]
         for solid, target in zip(model.solids, targets, strict=True):
             ref = self._bodies.solids.get((robot, solid.name))
-            if ref is None or ref.link != -1:
-                continue
+            anchor = ref is not None and ref.link == 0 and ref.body in self._bodies.anchored
+            if ref is None or (ref.link != -1 and not anchor):
+                continue  # a link follows its base
+            # The link frame where the solid's target puts it; the base's centre of mass in it.
             frame = compose(target, inverse(ref.offset))
-            com = self._inertial_offset(ref.body)
-            base = compose(frame, com)
+            base = compose(frame, self._inertial_offset(ref.body))
             pb.resetBasePositionAndOrientation(
                 ref.body, base.position, base.quaternion, physicsClientId=self.client
             )
@@ -364,27 +368,11 @@ class World:
     def set_robot_pos(self, robot: int, x: float, y: float, z: float, theta: float) -> None:
         """SimTwo's ``SetRobotPos`` (``TRobot.SetXYZTeta``), at once: every solid to its
         placement turned by `theta` (rad) about the main body, whose zero position moves by
-        (x, y, z) (m, world; `scenes.placement.set_robot_pos`); every velocity to 0; every
-        joint back to angle 0, which is where the solids' placement puts the joints (so the
-        next encoder reading jumps, as in SimTwo). A group of solids joined to the world moves
-        with its anchor, as SimTwo re-anchors such joints where their solid now is."""
-        model = self.scene.robots[robot]
-        poses = set_robot_pos(model, x, y, z, theta)
-        targets = {s.name: pose for s, pose in zip(model.solids, poses, strict=True)}
+        (x, y, z) (m, world; `scenes.placement.set_robot_pos`) (`place_solids`); every
+        velocity to 0; every joint back to angle 0, which is where the solids' placement puts
+        the joints (so the next encoder reading jumps, as in SimTwo)."""
+        self.place_solids(robot, set_robot_pos(self.scene.robots[robot], x, y, z, theta))
         c = self.client
-        for (r, name), ref in self._bodies.solids.items():
-            if r != robot or name not in targets:
-                continue
-            if ref.link == -1:
-                base = compose(compose(targets[name], inverse(ref.offset)),
-                               self._inertial_offset(ref.body))  # fmt: skip
-            elif ref.link == 0 and pb.getDynamicsInfo(ref.body, -1, physicsClientId=c)[0] == 0:
-                base = compose(targets[name], inverse(ref.offset))  # the world anchor's frame
-            else:
-                continue
-            pb.resetBasePositionAndOrientation(ref.body, base.position, base.quaternion,
-                                               physicsClientId=c)  # fmt: skip
-            pb.resetBaseVelocity(ref.body, (0, 0, 0), (0, 0, 0), physicsClientId=c)
         for body in self._bodies.robots[robot]:
             for j in range(pb.getNumJoints(body, physicsClientId=c)):
                 kind = pb.getJointInfo(body, j, physicsClientId=c)[2]

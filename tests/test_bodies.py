@@ -360,6 +360,23 @@ def test_cartpole_builds_and_its_pendulum_falls(cartpole: Sim) -> None:
     _close(api.GetSolidPos(R, pend), (start_pend.x, start_pend.y, start_pend.z))
 
 
+def test_a_robot_on_the_world_is_placed_with_its_anchor(cartpole: Sim) -> None:
+    # CartPole's Base slides on the world: placing the robot (a render's set_robot_pose,
+    # SimTwo's SetRobotPos) moves the slider's anchor with it.
+    api, world = cartpole.api, cartpole.world
+    R = api.GetRobotIndex("InvPend")
+    start = world.start_pose(R)
+    pose = scenes.Pose2D(start.x + 0.5, start.y - 0.2, start.theta + 0.3)
+    world.set_robot_pose(R, pose)
+    got = api.GetRobotPos2D(R)
+    assert (got.x, got.y, got.angle) == pytest.approx((pose.x, pose.y, pose.theta), abs=1e-6)
+    api.SetRobotPos(R, 0.25, 0.0, 0.0, 0.0)
+    p0 = cartpole.scene.robots[R].origin
+    _close(api.GetSolidPos(R, api.GetSolidIndex(R, "Base")), (p0[0] + 0.25, p0[1], p0[2]))
+    for axis in cartpole.physics.axes[R]:
+        assert cartpole.physics.joint(axis) == (0.0, 0.0)
+
+
 @pytest.mark.parametrize("name", COMPATIBILITY)
 def test_every_compatibility_scene_builds_and_steps(simtwo_scenes, name: str) -> None:
     scene = scenes.load(simtwo_scenes / name)
