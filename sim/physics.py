@@ -19,6 +19,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import pybullet as pb
 
 from scenes import Pose2D, World
@@ -57,6 +58,65 @@ class Axis:
     shortest: bool = True
 
 
+def com_position(client: int, body: int, link: int) -> np.ndarray:
+    """World position (m) of a base's or link's centre of mass (ODE's body position)."""
+    if link == -1:
+        return np.asarray(pb.getBasePositionAndOrientation(body, physicsClientId=client)[0])
+    state = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+    return np.asarray(state[0], float)
+
+
+def com_velocity(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
+    """(velocity of the centre of mass m/s, angular velocity rad/s), world frame, of a base
+    or link."""
+    if link == -1:
+        lin, ang = pb.getBaseVelocity(body, physicsClientId=client)
+    else:
+        state = pb.getLinkState(body, link, computeLinkVelocity=True,
+                                computeForwardKinematics=True, physicsClientId=client)  # fmt: skip
+        lin, ang = state[6], state[7]
+    return np.asarray(lin, float), np.asarray(ang, float)
+
+
+@dataclass
+class _Force:
+    body: int
+    link: int
+    force: np.ndarray  # N, world frame
+    lever: np.ndarray  # m, from the centre of mass to where the force acts, world frame
+
+
+class PendingForces:
+    """Forces for the next physics step only, as ODE's force accumulator is cleared after
+    each step (and PyBullet's external forces are): scripts' SetSolidForce and SetThing*Force,
+    solenoids' pull. `Physics.step` applies them after its before-step hooks."""
+
+    def __init__(self, client: int) -> None:
+        self.client = client
+        self._set: dict[tuple[int, int], _Force] = {}
+        self._added: list[_Force] = []
+
+    def set(self, body: int, link: int, force: np.ndarray) -> None:
+        """The force (N, world) at a base's or link's centre of mass, replacing one set on it
+        before (ODE's dBodySetForce; forces added stay)."""
+        self._set[(body, link)] = _Force(body, link, np.asarray(force, float), np.zeros(3))
+
+    def add(self, body: int, link: int, force: np.ndarray, lever: np.ndarray | None = None) -> None:
+        """One more force (N, world; dBodyAddForce and its kin), acting `lever` (m, world)
+        from the centre of mass (None: at it)."""
+        at = np.zeros(3) if lever is None else np.asarray(lever, float)
+        self._added.append(_Force(body, link, np.asarray(force, float), at))
+
+    def apply(self) -> None:
+        """Hand every held force to PyBullet for the coming step, then forget them."""
+        for f in (*self._set.values(), *self._added):
+            at = com_position(self.client, f.body, f.link) + f.lever
+            pb.applyExternalForce(f.body, f.link, f.force.tolist(), at.tolist(), pb.WORLD_FRAME,
+                                  physicsClientId=self.client)  # fmt: skip
+        self._set.clear()
+        self._added.clear()
+
+
 def _unlimited(joint: Joint) -> bool:
     # ODE treats hinge limits beyond ±π as none; SimTwo tests min < −π and max > π.
     return joint.limits is None or (joint.limits[0] < -math.pi and joint.limits[1] > math.pi)
@@ -68,7 +128,8 @@ class Physics:
     Axis references (`AxisState.volts_ref`, `speed_ref`, `pos_ref`, `torque_ref`) are set by
     the caller, as a SimTwo script sets them; SimTwo's reset before each script call is
     `reset_references`, called by the caller. `undriven[r]` maps robot r's SimTwo axis
-    indices that are not simulated to the reason.
+    indices that are not simulated to the reason. `forces` holds the forces for the next
+    step (`PendingForces`).
     """
 
     def __init__(self, world: World) -> None:
@@ -76,10 +137,11 @@ class Physics:
         self.client = world.client
         self.dt = world.scene.environment.physics_dt
         self.time = 0.0  # s of simulated time
-        # Called before each step (forces that PyBullet clears after every step: solenoids,
-        # SetSolidForce) and after it (sensor measurements).
+        # Called before each step (what sets the step's forces: solenoids) and after it
+        # (sensor measurements).
         self.before_step: list[Callable[[], None]] = []
         self.after_step: list[Callable[[], None]] = []
+        self.forces = PendingForces(self.client)
         pb.setGravity(0, 0, GRAVITY, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=30,
                                      physicsClientId=self.client)  # fmt: skip
@@ -153,7 +215,7 @@ class Physics:
     def step(self) -> None:
         """One physics step of dt seconds, as SimTwo's loop does it for every axis: the
         filtered speed, the controller when its period is up, the motor torque; then the
-        before-step hooks, PyBullet, the after-step hooks."""
+        before-step hooks, the pending forces, PyBullet, the after-step hooks."""
         for axes, states in zip(self.axes, self.states, strict=True):
             for axis, state in zip(axes, states, strict=True):
                 pos, omega = self.joint(axis)
@@ -167,6 +229,7 @@ class Physics:
                                          physicsClientId=self.client)  # fmt: skip
         for hook in self.before_step:
             hook()
+        self.forces.apply()
         pb.stepSimulation(physicsClientId=self.client)
         self.time += self.dt
         for hook in self.after_step:
@@ -197,10 +260,5 @@ class Physics:
     def robot_velocity(self, robot: int) -> Pose2D:
         """GetRobotVel2D: the main body's (vx, vy) m/s and yaw rate rad/s, world frame."""
         body, link = self.world.solid_link(robot, self.world.scene.robots[robot].main_body.name)
-        if link == -1:
-            lin, ang = pb.getBaseVelocity(body, physicsClientId=self.client)
-        else:
-            state = pb.getLinkState(body, link, computeLinkVelocity=True,
-                                    physicsClientId=self.client)  # fmt: skip
-            lin, ang = state[6], state[7]
-        return Pose2D(lin[0], lin[1], ang[2])
+        lin, ang = com_velocity(self.client, body, link)
+        return Pose2D(float(lin[0]), float(lin[1]), float(ang[2]))

@@ -484,16 +484,6 @@ class Sensors:
             vec = origins[k] - hits.pos[k]
             d = float(np.linalg.norm(vec))
             vec = vec * (solenoid_force(s.vin, fmax, k2, hits.dist[k]) / d) if d > 0 else vec
-            self._push(target.body, vec)
+            self.physics.forces.add(*target.body, vec)
             if s.parent is not None:
-                self._push(s.parent, -vec)
-
-    def _push(self, key: tuple[int, int], force: np.ndarray) -> None:
-        """A force (N, world) at a link's centre of mass for the coming step."""
-        body, link = key
-        if link == -1:
-            com = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)[0]
-        else:
-            com = pb.getLinkState(body, link, physicsClientId=self.client)[0]
-        pb.applyExternalForce(body, link, force.tolist(), com, pb.WORLD_FRAME,
-                              physicsClientId=self.client)  # fmt: skip
+                self.physics.forces.add(*s.parent, -vec)

@@ -20,14 +20,8 @@ from scenes.model import RGBA, Shape
 from scenes.transforms import compose, heading, inverse, rotation, transform_point
 from sim.api.base import APIBase, ScriptError
 from sim.api.records import Matrix, TPoint3D, TRGBAColor, TState2D
-from sim.api.solids import (
-    PendingForces,
-    com_position,
-    com_velocity,
-    set_solid_pose,
-    set_solid_velocity,
-)
-from sim.physics import DEFAULT_MU
+from sim.api.solids import set_solid_pose, set_solid_velocity
+from sim.physics import DEFAULT_MU, com_position, com_velocity
 
 log = logging.getLogger(__name__)
 
@@ -83,8 +77,6 @@ class BodiesAPI(APIBase):
         self._solid_tags: dict[tuple[int, int], str] = {}
         self._shell_tags: dict[tuple[int, int], str] = {}
         self._solid_sizes: dict[tuple[int, int], TPoint3D] = {}
-        self._solid_forces = PendingForces(self.physics.client)
-        self.physics.before_step.append(self._solid_forces.apply)
 
     # --- robots ---------------------------------------------------------------------------
 
@@ -282,7 +274,7 @@ class BodiesAPI(APIBase):
         """A force (N, world) at the body's centre of mass during the next physics step
         only: SimTwo's ``dBodySetForce``, so a second call before that step replaces it."""
         body, link = self._link("SetSolidForce", R, i)
-        self._solid_forces.set((R, i), body, link, np.array([Fx, Fy, Fz], float))
+        self.physics.forces.set(body, link, np.array([Fx, Fy, Fz], float))
 
     def SetSolidSurfaceFriction(self, R: int, i: int, mu: float, mu2: float) -> None:
         """Contact friction `mu` of the body (mu < 0: the default 0.95). PyBullet has one

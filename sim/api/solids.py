@@ -1,5 +1,5 @@
 """Moving one solid of a robot, or a free body, on the PyBullet bodies as SimTwo's
-``dBodySet*`` calls move one ODE body; and forces held for one physics step.
+``dBodySet*`` calls move one ODE body.
 
 A robot's solid is either the base of its multibody or a link of it. A base moves the whole
 multibody rigidly (the links keep their joint angles). A link can only move along its own
@@ -12,34 +12,14 @@ rad, m/s, rad/s, N; world frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from scenes import Pose3D, World
 from scenes._pybullet import pb
 from scenes.transforms import compose, inverse, pose_from, quat_from_matrix, rotation
+from sim.physics import com_position, com_velocity
 
 _EPS = 1e-12
-
-
-def com_velocity(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
-    """(linear velocity of the centre of mass, angular velocity) of a base or link."""
-    if link == -1:
-        lin, ang = pb.getBaseVelocity(body, physicsClientId=client)
-    else:
-        state = pb.getLinkState(body, link, computeLinkVelocity=True,
-                                computeForwardKinematics=True, physicsClientId=client)  # fmt: skip
-        lin, ang = state[6], state[7]
-    return np.asarray(lin, float), np.asarray(ang, float)
-
-
-def com_position(client: int, body: int, link: int) -> np.ndarray:
-    """World position of a base's or link's centre of mass (ODE's body position)."""
-    if link == -1:
-        return np.asarray(pb.getBasePositionAndOrientation(body, physicsClientId=client)[0])
-    state = pb.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
-    return np.asarray(state[0], float)
 
 
 def set_base_pose(client: int, body: int, pose: Pose3D) -> None:
@@ -142,39 +122,3 @@ def _turn_about(axis: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
     if np.dot(u, u) < _EPS or np.dot(v, v) < _EPS:
         return 0.0
     return float(np.arctan2(np.dot(axis, np.cross(u, v)), np.dot(u, v)))
-
-
-@dataclass
-class _Force:
-    body: int
-    link: int
-    force: np.ndarray  # N, world frame
-    lever: np.ndarray  # m, from the centre of mass to where the force acts, world frame
-
-
-class PendingForces:
-    """Forces for the next physics step only, as ODE's force accumulator is cleared after
-    each step: `apply` goes in `Physics.before_step`."""
-
-    def __init__(self, client: int) -> None:
-        self.client = client
-        self._forces: dict[object, _Force] = {}
-        self._count = 0
-
-    def set(self, key: object, body: int, link: int, force: np.ndarray) -> None:
-        """The force on `key`'s centre of mass, replacing one set before (dBodySetForce)."""
-        self._forces[("set", key)] = _Force(body, link, np.asarray(force, float), np.zeros(3))
-
-    def add(self, body: int, link: int, force: np.ndarray, lever: np.ndarray) -> None:
-        """One more force (dBodyAddForce and its kin), acting `lever` from the centre of mass."""
-        self._count += 1
-        self._forces[("add", self._count)] = _Force(body, link, np.asarray(force, float),
-                                                    np.asarray(lever, float))  # fmt: skip
-
-    def apply(self) -> None:
-        """Hand every held force to PyBullet for the coming step, then forget them."""
-        for f in self._forces.values():
-            at = com_position(self.client, f.body, f.link) + f.lever
-            pb.applyExternalForce(f.body, f.link, f.force.tolist(), at.tolist(), pb.WORLD_FRAME,
-                                  physicsClientId=self.client)  # fmt: skip
-        self._forces.clear()

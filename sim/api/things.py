@@ -23,7 +23,7 @@ from scenes.transforms import pose_from, rotation
 from sim.api.base import APIBase, ScriptError
 from sim.api.bodies import color_255, column, point, rgba_of, rotation_of, shape_size
 from sim.api.records import Matrix, TPoint3D, TRGBAColor
-from sim.api.solids import PendingForces, base_pose, set_base_pose
+from sim.api.solids import base_pose, set_base_pose
 from sim.physics import DEFAULT_MU
 
 log = logging.getLogger(__name__)
@@ -60,8 +60,6 @@ class ThingsAPI(APIBase):
     def _setup_things(self) -> None:
         self._things = [_Thing(t, color_255(t.look.color), t.surface.mu) for t in self.scene.things]
         self._obstacles = [_Obstacle(o, color_255(o.look.color)) for o in self.scene.obstacles]
-        self._thing_forces = PendingForces(self.physics.client)
-        self.physics.before_step.append(self._thing_forces.apply)
         for T, thing in enumerate(self._things):
             self._thing_friction(T, thing.mu)
 
@@ -230,7 +228,7 @@ class ThingsAPI(APIBase):
         if relative:  # given in the thing's frame: turn both into the world frame now
             r = rotation(base_pose(self.physics.client, body))
             f, lever = r @ f, r @ lever
-        self._thing_forces.add(body, -1, f, lever)
+        self.physics.forces.add(body, -1, f, lever)
 
     def SetThingForce(self, T: int, Fx: float, Fy: float, Fz: float) -> None:
         """A force (N, world) at the thing's centre of mass for the next physics step."""
