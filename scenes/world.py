@@ -150,10 +150,6 @@ class World:
             raise IndexError(f"no obstacle {index} (there are {len(self._obstacles)})")
         return self._obstacles[index]
 
-    def obstacle_count(self) -> int:
-        """How many obstacles there are now (SimTwo's Obstacles.Count)."""
-        return len(self._obstacles)
-
     def thing_body(self, index: int) -> int:
         """PyBullet body of thing `index` (`Scene.things` order, then those scripts added,
         less those deleted). IndexError when there is no such thing."""

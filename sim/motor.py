@@ -85,11 +85,10 @@ def new_state(drive: Drive) -> AxisState:
     return AxisState(pid=PIDState(saturation=drive.motor.vmax))
 
 
-def filter_speed(state: AxisState, omega: float) -> float:
-    """One step of SimTwo's speed filter with the joint speed `omega`; returns the filtered
-    speed (the unit of omega)."""
+def filter_speed(state: AxisState, omega: float) -> None:
+    """One step of SimTwo's speed filter with the joint speed `omega` (rad/s or m/s) into
+    ``state.filt_speed``."""
     state.filt_speed = (1.0 - SPEED_LAMBDA) * omega + SPEED_LAMBDA * state.filt_speed
-    return state.filt_speed
 
 
 def pid_output(ctrl: Controller, pid: PIDState, ref: float, error: float) -> float:
@@ -117,16 +116,16 @@ def state_output(ctrl: Controller, pid: PIDState, state: AxisState, theta: float
 
 
 def run_controller(drive: Drive, state: AxisState, theta: float, dt: float,
-                   shortest: bool) -> bool:  # fmt: skip
+                   shortest: bool) -> None:  # fmt: skip
     """Advance the controller's clock by one step of `dt` s; when a period has passed,
-    write its output to ``state.volts_ref`` and return True. Runs only for an active motor
-    with an active controller (the caller's check, as in SimTwo). theta: the joint position
-    GetAxisPos reports; shortest: the position error is the shortest angle (an unlimited
-    wrapping hinge)."""
+    write its output to ``state.volts_ref``. Runs only for an active motor with an active
+    controller (the caller's check, as in SimTwo). theta: the joint position GetAxisPos
+    reports; shortest: the position error is the shortest angle (an unlimited wrapping
+    hinge)."""
     ctrl, pid = drive.controller, state.pid
     pid.ticks += dt
     if pid.ticks < ctrl.period - TICK_EPS:
-        return False
+        return
     pid.ticks -= ctrl.period
     if ctrl.mode == "pidposition":
         error = diff_angle(state.pos_ref, theta) if shortest else state.pos_ref - theta
@@ -136,7 +135,6 @@ def run_controller(drive: Drive, state: AxisState, theta: float, dt: float,
                                      state.speed_ref - state.filt_speed)  # fmt: skip
     else:
         state.volts_ref = state_output(ctrl, pid, state, theta)
-    return True
 
 
 def motor_torque(drive: Drive, state: AxisState, omega: float, angle: float, dt: float) -> float:

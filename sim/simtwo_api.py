@@ -41,10 +41,3 @@ class SimTwoAPI(*_GROUPS):
             setup = group.__dict__.get(f"_setup_{group.__name__[:-3].lower()}")
             if setup is not None:
                 setup(self)
-
-    def before_call(self) -> None:
-        """What each group does before a script call (SimTwo's loop, spec §4.5)."""
-        for group in _GROUPS:
-            hook = group.__dict__.get("_before_call")
-            if hook is not None:
-                hook(self)

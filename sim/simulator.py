@@ -69,7 +69,6 @@ class Sim:
         """One script period: odometry, references reset, `controller(api)`, physics."""
         self.physics.update_odometry()
         self.physics.reset_references()
-        self.api.before_call()
         if controller is not None:
             controller(self.api)
         self.calls += 1

@@ -16,7 +16,7 @@ class APIBase:
     """The state the groups of `sim.simtwo_api.SimTwoAPI` work on.
 
     `period` is the script period (s). Each group may define ``_setup_<group>()``, called
-    once by `SimTwoAPI.__init__`, and ``_before_call()``, called before each script call.
+    once by `SimTwoAPI.__init__`.
     """
 
     def __init__(self, physics: Physics, period: float) -> None:
