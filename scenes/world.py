@@ -103,7 +103,9 @@ class World:
         except Exception:
             self.close()
             raise
-        # What scripts add and delete (SimTwo's AddThing*, DeleteObstacle...), in index order.
+        # What scripts add and delete (SimTwo's AddThing*, DeleteObstacle...), in index order;
+        # `revision` counts those changes, so that what caches their bodies knows when to look.
+        self.revision = 0
         self._things = list(self._bodies.things)
         self._obstacles = list(self._bodies.obstacle_ids)
         # Things and obstacles are drawn by body, as their indices move when one is deleted.
@@ -165,6 +167,7 @@ class World:
         """A free body for `solid` at `solid.pose`, appended to the things: its index."""
         body, visual = self._builder.thing(solid, ("added", len(self._visuals)))
         self._things.append(body)
+        self.revision += 1
         self._set_visual(("thing-body", body), visual)
         return len(self._things) - 1
 
@@ -184,17 +187,20 @@ class World:
         pb.resetBaseVelocity(body, lin, ang, physicsClientId=self.client)
         self._remove_body(old)
         self._things[index] = body
+        self.revision += 1
         self._set_visual(("thing-body", body), visual)
 
     def delete_thing(self, index: int) -> None:
         """Remove thing `index`; the things after it move down one index, as in SimTwo."""
         self._remove_body(self.thing_body(index))
         del self._things[index]
+        self.revision += 1
 
     def add_obstacle(self, obstacle: Obstacle) -> int:
         """A static body for `obstacle`, appended to the obstacles: its index."""
         body, visual = self._builder.added_obstacle(obstacle, ("added", len(self._visuals)))
         self._obstacles.append(body)
+        self.revision += 1
         self._set_visual(("obstacle-body", body), visual)
         return len(self._obstacles) - 1
 
@@ -204,6 +210,7 @@ class World:
         if body is not None:
             self._remove_body(body)
         del self._obstacles[index]
+        self.revision += 1
 
     def _remove_body(self, body: int) -> None:
         pb.removeBody(body, physicsClientId=self.client)

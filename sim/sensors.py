@@ -30,7 +30,8 @@ import numpy as np
 from scenes import World
 from scenes._pybullet import pb
 from scenes.model import RGBA, Pose3D, Sensor, Shape
-from scenes.transforms import compose, inverse, pose_from, rot_y, rot_z, rotation
+from scenes.placement import placed
+from scenes.transforms import compose, inverse, pose_from, rot_y, rot_z, rotation, transform_point
 from sim.physics import Physics
 
 WORLD_HALF = 12.0  # m: SimTwo's invisible walls at x, y = ±12
@@ -275,8 +276,10 @@ class Sensors:
                        for r, robot in enumerate(scene.robots)]  # fmt: skip
         self.all = [s for sensors in self.robots for s in sensors]
         self.all += [self._state(s, None) for s in scene.sensors]
+        self._solenoids = [s for s in self.all if s.model.kind == "solenoid" and len(s.origins)]
         self._links = _links(self.world)
         self._statics = self._static_bodies()
+        self._revision = self.world.revision
         self._floor = self.world.static_bodies()[0]
         # SimTwo tells a track polygon by its GL hint: the last <tag> of its element.
         self._polygons = [(t.tags[-1] if t.tags else "", np.asarray(p, dtype=float))
@@ -309,6 +312,9 @@ class Sensors:
     def _forget_removed(self) -> None:
         """Forget the things and obstacles a script deleted: PyBullet may reuse their ids (for
         what scripts add, and the ids they take, a ray reports a solid with no flags)."""
+        if self.world.revision == self._revision:
+            return  # nothing added, rebuilt or deleted since the last look
+        self._revision = self.world.revision
         now = self._static_bodies()
         for body in self._statics - now:
             self._links.pop((body, -1), None)
@@ -321,8 +327,10 @@ class Sensors:
         SimTwo fixes them to the body where it stands in the file, before placing it."""
         model = self.world.scene.robots[robot]
         turn = rot_z(model.placement_yaw)
-        p0, t = np.asarray(model.origin), np.asarray(model.placement)
-        placing = pose_from(turn, p0 + t - turn @ p0)
+        # The file's frame placed as the robot's solids are: its origin goes where
+        # `scenes.placement.placed` takes it, its axes turned with them.
+        origin = placed(np.zeros(3), np.asarray(model.origin), turn, np.asarray(model.placement))
+        placing = pose_from(turn, origin)
         rel = compose(inverse(model.solid(body).pose), placing)
         r, p = rotation(rel), np.asarray(rel.position)
         return origins @ r.T + p, dirs @ r.T
@@ -401,8 +409,7 @@ class Sensors:
             return UNKNOWN
         if len(link.parts) == 1:
             return link.parts[0].what
-        local = inverse(self.world.solid_pose(link.robot, link.solid))
-        q = rotation(local) @ point + np.asarray(local.position)
+        q = transform_point(inverse(self.world.solid_pose(link.robot, link.solid)), point)
         return min(link.parts, key=lambda part: _surface_distance(part, q)).what
 
     def measure(self, sensors: list[SensorState]) -> None:
@@ -470,8 +477,7 @@ class Sensors:
     def _pull(self) -> None:
         """Before a physics step: each driven solenoid (Vin > 0) whose last value is > 0
         pulls what its ray hits now toward the ray's origin, and its body the other way."""
-        active = [s for s in self.all if s.model.kind == "solenoid" and s.vin > 0
-                  and s.values[0] > 0 and len(s.origins)]  # fmt: skip
+        active = [s for s in self._solenoids if s.vin > 0 and s.values[0] > 0]
         if not active:
             return
         origins, dirs, lengths, skip = self._world_rays(active)

@@ -161,5 +161,8 @@ def test_rebuilt_things_write_only_to_the_worlds_scratch_folder(tmp_path, monkey
         world.rebuild_thing(0, scene.things[0])
         world.rebuild_thing(0, scene.things[0])
         files = sorted(p.name for p in scratch.iterdir())
+        assert world.revision == 2  # what caches the things' bodies looks again
+        world.delete_thing(0)
+        assert world.revision == 3
     assert list(cwd.iterdir()) == []
     assert files == ["box1.obj", "box2.obj", "box3.obj", "texture0.png"]
