@@ -176,15 +176,17 @@ class World:
     ) -> None:
         """Rebuild thing `index` as `solid` (a new size or colour), drawn as mesh file `mesh`
         (OBJ or STL, scaled by `scale`) when given: PyBullet can neither resize a body's
-        shapes nor swap its visual. The new body is where the old one is and moves as it
-        moved; the thing keeps its index."""
+        shapes nor swap its visual. The new body is where the old one is, moves as it moved
+        and keeps its contact friction; the thing keeps its index."""
         old = self.thing_body(index)
         pos, orn = pb.getBasePositionAndOrientation(old, physicsClientId=self.client)
         lin, ang = pb.getBaseVelocity(old, physicsClientId=self.client)
+        mu = pb.getDynamicsInfo(old, -1, physicsClientId=self.client)[1]
         placed = replace(solid, pose=Pose3D(position=pos, quaternion=orn))
         body, visual = self._builder.thing(placed, ("added", len(self._visuals)), mesh=mesh,
                                            scale=scale)  # fmt: skip
         pb.resetBaseVelocity(body, lin, ang, physicsClientId=self.client)
+        pb.changeDynamics(body, -1, lateralFriction=mu, physicsClientId=self.client)
         self._remove_body(old)
         self._things[index] = body
         self.revision += 1

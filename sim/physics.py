@@ -35,6 +35,7 @@ from sim.motor import (
 )
 
 DEFAULT_MU = 0.95  # SimTwo's contact friction where no geom has a <surface>
+STATIC_MU = 1.0  # the static world's: PyBullet multiplies a contact's two frictions
 GRAVITY = -9.81  # m/s², z
 
 
@@ -176,19 +177,25 @@ class Physics:
                                          physicsClientId=self.client)  # fmt: skip
         self.update_odometry()
 
+    def set_friction(self, body: int, link: int, mu: float) -> None:
+        """Contact friction `mu` of a base or link from now on; mu < 0: SimTwo's default
+        (`DEFAULT_MU`). PyBullet has one friction per link and multiplies a contact's two."""
+        pb.changeDynamics(body, link, lateralFriction=mu if mu >= 0 else DEFAULT_MU,
+                          physicsClientId=self.client)  # fmt: skip
+
     def _set_friction(self) -> None:
-        # PyBullet multiplies the two frictions of a contact: the static world gets 1 and
-        # each robot link its own mu, so a wheel on the field has 0.95 and the slide pad 0.1.
+        # The static world gets STATIC_MU (1) and each robot link and thing its own mu, so
+        # that a wheel on the field has 0.95 and the slide pad 0.1.
         for body in self.world.static_bodies():
             for link in range(-1, pb.getNumJoints(body, physicsClientId=self.client)):
-                pb.changeDynamics(body, link, lateralFriction=1.0, physicsClientId=self.client)
+                self.set_friction(body, link, STATIC_MU)
         for r, robot in enumerate(self.world.scene.robots):
             for solid in robot.solids:
                 mus = [s.surface.mu for s in robot.shells if s.body == solid.name]
                 mus = [m for m in (solid.surface.mu, *mus) if m >= 0]
-                body, link = self.world.solid_link(r, solid.name)
-                pb.changeDynamics(body, link, lateralFriction=min(mus) if mus else DEFAULT_MU,
-                                  physicsClientId=self.client)  # fmt: skip
+                self.set_friction(*self.world.solid_link(r, solid.name), min(mus, default=-1.0))
+        for T, thing in enumerate(self.world.scene.things[: self.world.thing_count()]):
+            self.set_friction(self.world.thing_body(T), -1, thing.surface.mu)
 
     def axis(self, robot: int, index: int) -> tuple[Axis, AxisState]:
         """Axis `index` (SimTwo's numbering) of robot `robot` and its state; IndexError when

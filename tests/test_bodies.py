@@ -388,3 +388,29 @@ def test_every_compatibility_scene_builds_and_steps(simtwo_scenes, name: str) ->
         for R, robot in enumerate(scene.robots):
             for i in range(len(robot.solids)):
                 assert all(map(math.isfinite, vars(s.api.GetSolidPos(R, i)).values()))
+
+
+def test_frictions_are_set_in_one_place_and_kept_by_a_rebuild(tmp_path) -> None:
+    # A scene thing with <surface mu='0.4'> and one without (SimTwo's default 0.95); the
+    # static world 1 (PyBullet multiplies a contact's two); a rebuilt thing keeps its mu.
+    (tmp_path / "scene.xml").write_text("<scene><things file='t.xml'/></scene>")
+    (tmp_path / "t.xml").write_text("""<things>
+  <cuboid><ID value='a'/><size x='0.1' y='0.1' z='0.1'/><pos x='0' y='0' z='0.05'/>
+    <surface mu='0.4'/></cuboid>
+  <cuboid><ID value='b'/><size x='0.1' y='0.1' z='0.1'/><pos x='1' y='0' z='0.05'/></cuboid>
+</things>""")
+    with Sim(scenes.load(tmp_path), image_size=SIZE) as s:
+        api, world = s.api, s.world
+
+        def mu(body: int) -> float:
+            return pb.getDynamicsInfo(body, -1, physicsClientId=world.client)[1]
+
+        assert [mu(world.thing_body(T)) for T in (0, 1)] == pytest.approx([0.4, 0.95])
+        assert mu(world.static_bodies()[0]) == pytest.approx(1.0)
+        api.SetThingSurfaceMu(1, 0.2, 0.0)
+        api.SetThingSize(1, 0.2, 0.2, 0.2)
+        assert mu(world.thing_body(1)) == pytest.approx(0.2)
+        T = api.AddThingBox("c", 0.5, 2.0, 0.0, 0.05, 0.1, 0.1, 0.1, 0)
+        assert mu(world.thing_body(T)) == pytest.approx(0.95)
+        api.AddOBstacleBox("wall", 0.0, 2.0, 0.5, 0.1, 1.0, 1.0, 0)
+        assert mu(world.static_bodies()[-1]) == pytest.approx(1.0)

@@ -21,7 +21,7 @@ from scenes.transforms import compose, heading, inverse, rotation, transform_poi
 from sim.api.base import APIBase, ScriptError
 from sim.api.records import Matrix, TPoint3D, TRGBAColor, TState2D
 from sim.api.solids import set_solid_pose, set_solid_velocity
-from sim.physics import DEFAULT_MU, com_position, com_velocity
+from sim.physics import com_position, com_velocity
 
 log = logging.getLogger(__name__)
 
@@ -280,9 +280,7 @@ class BodiesAPI(APIBase):
         """Contact friction `mu` of the body (mu < 0: the default 0.95). PyBullet has one
         friction per link: this sets it for the solid and its shells alike, and `mu2` (ODE's
         second friction direction, for omni wheels and belts) is not modelled."""
-        body, link = self._link("SetSolidSurfaceFriction", R, i)
-        pb.changeDynamics(body, link, lateralFriction=mu if mu >= 0 else DEFAULT_MU,
-                                physicsClientId=self.physics.client)  # fmt: skip
+        self.physics.set_friction(*self._link("SetSolidSurfaceFriction", R, i), float(mu))
 
     # --- solids: looks, tags, size ----------------------------------------------------------
 

@@ -24,11 +24,9 @@ from sim.api.base import APIBase, ScriptError
 from sim.api.bodies import color_255, column, point, rgba_of, rotation_of, shape_size
 from sim.api.records import Matrix, TPoint3D, TRGBAColor
 from sim.api.solids import base_pose, set_base_pose
-from sim.physics import DEFAULT_MU
+from sim.physics import STATIC_MU
 
 log = logging.getLogger(__name__)
-
-_STATIC_MU = 1.0  # the static world's friction (`sim.physics`: PyBullet multiplies the two)
 
 
 def rgb24_color(rgb24: int) -> tuple[float, float, float, float]:
@@ -43,7 +41,6 @@ class _Thing:
 
     solid: Solid
     color: TRGBAColor
-    mu: float
 
 
 @dataclass
@@ -58,10 +55,8 @@ class ThingsAPI(APIBase):
     """Things (free bodies) by index in the scene's order; obstacles by index too."""
 
     def _setup_things(self) -> None:
-        self._things = [_Thing(t, color_255(t.look.color), t.surface.mu) for t in self.scene.things]
+        self._things = [_Thing(t, color_255(t.look.color)) for t in self.scene.things]
         self._obstacles = [_Obstacle(o, color_255(o.look.color)) for o in self.scene.obstacles]
-        for T, thing in enumerate(self._things):
-            self._thing_friction(T, thing.mu)
 
     # --- things: index, adding and deleting ------------------------------------------------
 
@@ -69,11 +64,6 @@ class ThingsAPI(APIBase):
         """The PyBullet body of thing T, else ScriptError naming `fn`."""
         self._index(fn, "thing", T, len(self._things))
         return self.world.thing_body(T)
-
-    def _thing_friction(self, T: int, mu: float) -> None:
-        pb.changeDynamics(self.world.thing_body(T), -1,
-                          lateralFriction=mu if mu >= 0 else DEFAULT_MU,
-                          physicsClientId=self.physics.client)  # fmt: skip
 
     def GetThingIndex(self, ID: str) -> int:
         """Index of the first thing called `ID` (case-sensitive), −1 if none."""
@@ -98,8 +88,8 @@ class ThingsAPI(APIBase):
                       pose=Pose3D(position=tuple(float(v) for v in pos)),
                       look=Look(color=rgb24_color(rgb24)))  # fmt: skip
         T = self.world.add_thing(solid)
-        self._things.append(_Thing(solid, color_255(solid.look.color), -1.0))
-        self._thing_friction(T, -1.0)
+        self._things.append(_Thing(solid, color_255(solid.look.color)))
+        self.physics.set_friction(self.world.thing_body(T), -1, solid.surface.mu)
         return T
 
     def AddThingBox(self, ID: str, mass: float, posx: float, posY: float, posZ: float,
@@ -152,7 +142,6 @@ class ThingsAPI(APIBase):
             log.warning("MeshThing: PyBullet cannot draw %s; thing %s keeps its shape", path, ID)
             return
         self.world.rebuild_thing(T, self._thing_look(T), mesh=path, scale=float(MeshScale))
-        self._thing_friction(T, self._things[T].mu)
 
     def _thing_look(self, T: int) -> Solid:
         """Thing T's model with its colour now (a rebuilt body keeps it)."""
@@ -252,9 +241,7 @@ class ThingsAPI(APIBase):
     def SetThingSurfaceMu(self, T: int, mu: float, mu2: float) -> None:
         """The thing's contact friction `mu` (mu < 0: the default 0.95); ODE's second
         direction `mu2` is not modelled by PyBullet."""
-        self._thing("SetThingSurfaceMu", T)
-        self._things[T].mu = float(mu)
-        self._thing_friction(T, float(mu))
+        self.physics.set_friction(self._thing("SetThingSurfaceMu", T), -1, float(mu))
 
     def GetThingColor(self, T: int, c: int) -> TRGBAColor:
         """The thing's colour, 0–255 (`c` is unused, as in SimTwo)."""
@@ -285,7 +272,6 @@ class ThingsAPI(APIBase):
         size = {"cuboid": (x, y, z), "cylinder": (2 * x, 2 * x, z), "sphere": (2 * x,) * 3}
         self._things[T].solid = replace(solid, shape=Shape(kind=kind, size=size[kind]))
         self.world.rebuild_thing(T, self._thing_look(T))
-        self._thing_friction(T, self._things[T].mu)
 
     # --- obstacles ---------------------------------------------------------------------
 
@@ -357,8 +343,7 @@ class ThingsAPI(APIBase):
             raise ScriptError(f"AddOBstacleBox: size ({sizeX}, {sizeY}, {sizeZ}) has no volume")
         index = self.world.add_obstacle(ob)
         self._obstacles.append(_Obstacle(ob, color_255(ob.look.color)))
-        pb.changeDynamics(self.world.obstacle_body_at(index), -1, lateralFriction=_STATIC_MU,
-                          physicsClientId=self.physics.client)  # fmt: skip
+        self.physics.set_friction(self.world.obstacle_body_at(index), -1, STATIC_MU)
         return index
 
     def DeleteObstacle(self, ID: str) -> int:
