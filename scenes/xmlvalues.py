@@ -156,8 +156,13 @@ class Reader:
         except ValueError:
             self.warn(el, "expression", f"<{el.tag} {attr}={got!r}>: expected a hex colour BBGGRR")
             return default
-        r, g, b = value & 0xFF, (value >> 8) & 0xFF, (value >> 16) & 0xFF
-        return (r / 255, g / 255, b / 255, default[3])
+        return rgb24_rgba(value, default[3])
+
+
+def rgb24_rgba(value: int, alpha: float = 1.0) -> RGBA:
+    """A Windows TColor $BBGGRR (red in the low byte) as RGBA in [0, 1], with `alpha`."""
+    v = int(value)
+    return ((v & 0xFF) / 255, ((v >> 8) & 0xFF) / 255, ((v >> 16) & 0xFF) / 255, alpha)
 
 
 def run_defines(reader: Reader, el: etree._Element) -> None:

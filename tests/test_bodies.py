@@ -17,7 +17,9 @@ from helpers import SIZE
 import scenes
 from scenes._pybullet import pb
 from scenes.transforms import rot_x, rot_y, rot_z
+from scenes.xmlvalues import rgb24_rgba
 from sim.api.base import ScriptError
+from sim.api.bodies import shape_size, sized
 from sim.api.records import TPoint3D, TRGBAColor
 from sim.simulator import Sim
 
@@ -414,3 +416,13 @@ def test_frictions_are_set_in_one_place_and_kept_by_a_rebuild(tmp_path) -> None:
         assert mu(world.thing_body(T)) == pytest.approx(0.95)
         api.AddOBstacleBox("wall", 0.0, 2.0, 0.5, 0.1, 1.0, 1.0, 0)
         assert mu(world.static_bodies()[-1]) == pytest.approx(1.0)
+
+
+def test_sizes_and_rgb24_colours_as_simtwo_reads_them() -> None:
+    # TSolid.SetSize(x, y, z): box edges; cylinder radius x, length z; sphere radius x; and
+    # GetSize reports (radius, radius, length) and the radius thrice.
+    assert sized("cylinder", 0.1, 9.0, 0.3).size == (0.2, 0.2, 0.3)
+    _close(shape_size(sized("cylinder", 0.1, 9.0, 0.3)), (0.1, 0.1, 0.3))
+    _close(shape_size(sized("sphere", 0.25, 9.0, 9.0)), (0.25, 0.25, 0.25))
+    _close(shape_size(sized("cuboid", 0.1, 0.2, 0.3)), (0.1, 0.2, 0.3))
+    assert rgb24_rgba(0x0080FF) == (1.0, 128 / 255, 0.0, 1.0)  # $BBGGRR: red in the low byte

@@ -46,6 +46,13 @@ def shape_size(shape: Shape) -> TPoint3D:
     return TPoint3D(r, r, shape.size[2] if shape.kind == "cylinder" else r)
 
 
+def sized(kind: str, x: float, y: float, z: float) -> Shape:
+    """A shape of `kind` of the size ``TSolid.SetSize(x, y, z)`` gives it (m): a box's edges
+    (x, y, z); a cylinder of radius x and length z; a sphere of radius x."""
+    size = {"cuboid": (x, y, z), "cylinder": (2 * x, 2 * x, z), "sphere": (2 * x,) * 3}
+    return Shape(kind=kind, size=size[kind])
+
+
 def rotation_of(fn: str, Rot: Matrix) -> np.ndarray:
     """The 3×3 rotation a script hands over (rows as SimTwo's), orthonormalised."""
     m = np.asarray(Rot, float)
@@ -321,13 +328,8 @@ class BodiesAPI(APIBase):
         robot's geometry stays as built (a warning says so); things do resize
         (SetThingSize)."""
         name = self._solid("SetSolidSize", R, i)
-        shape = self.scene.robots[R].solids[i].shape
-        size = TPoint3D(x, y, z)
-        if shape.kind == "cylinder":
-            size = TPoint3D(x, x, z)
-        elif shape.kind == "sphere":
-            size = TPoint3D(x, x, x)
-        self._solid_sizes[(R, i)] = size
+        kind = self.scene.robots[R].solids[i].shape.kind
+        self._solid_sizes[(R, i)] = shape_size(sized(kind, x, y, z))
         log.warning("SetSolidSize(%d, %d): robot %s's solid %s keeps its built geometry in "
                     "PyBullet", R, i, self.scene.robots[R].name, name)  # fmt: skip
 

@@ -20,19 +20,14 @@ from scenes._pybullet import pb
 from scenes.build import MESH_SUFFIXES
 from scenes.model import Look, Obstacle, Pose3D, Shape, Solid, Surface
 from scenes.transforms import pose_from, rotation
+from scenes.xmlvalues import rgb24_rgba
 from sim.api.base import APIBase, ScriptError
-from sim.api.bodies import color_255, column, point, rgba_of, rotation_of, shape_size
+from sim.api.bodies import color_255, column, point, rgba_of, rotation_of, shape_size, sized
 from sim.api.records import Matrix, TPoint3D, TRGBAColor
 from sim.api.solids import base_pose, set_base_pose
 from sim.physics import STATIC_MU
 
 log = logging.getLogger(__name__)
-
-
-def rgb24_color(rgb24: int) -> tuple[float, float, float, float]:
-    """A Windows TColor ($BBGGRR: red in the low byte) as RGBA in [0, 1], opaque."""
-    v = int(rgb24)
-    return ((v & 0xFF) / 255, ((v >> 8) & 0xFF) / 255, ((v >> 16) & 0xFF) / 255, 1.0)
 
 
 @dataclass
@@ -86,7 +81,7 @@ class ThingsAPI(APIBase):
         kind = shape.kind
         solid = Solid(name=str(ID), kind=kind, shape=shape, mass=float(mass),
                       pose=Pose3D(position=tuple(float(v) for v in pos)),
-                      look=Look(color=rgb24_color(rgb24)))  # fmt: skip
+                      look=Look(color=rgb24_rgba(rgb24)))  # fmt: skip
         T = self.world.add_thing(solid)
         self._things.append(_Thing(solid, color_255(solid.look.color)))
         self.physics.set_friction(self.world.thing_body(T), -1, solid.surface.mu)
@@ -96,19 +91,19 @@ class ThingsAPI(APIBase):
                     sizeX: float, sizeY: float, sizeZ: float, rgb24: int) -> int:  # fmt: skip
         """A free box of edges (sizeX, sizeY, sizeZ) m and `mass` kg, centred at (posx, posY,
         posZ), unrotated, coloured `rgb24`: its index. ScriptError on a duplicate ID."""
-        shape = Shape(kind="cuboid", size=(sizeX, sizeY, sizeZ))
+        shape = sized("cuboid", sizeX, sizeY, sizeZ)
         return self._add_thing("AddThingBox", ID, mass, (posx, posY, posZ), shape, rgb24)
 
     def AddThingSphere(self, ID: str, mass: float, posX: float, posY: float, posZ: float,
                        radius: float, rgb24: int) -> int:  # fmt: skip
         """A free sphere of `radius` m: its index (as AddThingBox)."""
-        shape = Shape(kind="sphere", size=(2 * radius,) * 3)
+        shape = sized("sphere", radius, radius, radius)
         return self._add_thing("AddThingSphere", ID, mass, (posX, posY, posZ), shape, rgb24)
 
     def AddThingCylinder(self, ID: str, mass: float, posx: float, posY: float, posZ: float,
                          radius: float, len: float, rgb24: int) -> int:  # fmt: skip
         """A free cylinder of `radius` and length `len` m along world z: its index."""
-        shape = Shape(kind="cylinder", size=(2 * radius, 2 * radius, len))
+        shape = sized("cylinder", radius, radius, len)
         return self._add_thing("AddThingCylinder", ID, mass, (posx, posY, posZ), shape, rgb24)
 
     def DeleteThing(self, ID: str) -> int:
@@ -268,9 +263,7 @@ class ThingsAPI(APIBase):
         keeps the old)."""
         self._thing("SetThingSize", T)
         solid = self._things[T].solid
-        kind = solid.shape.kind
-        size = {"cuboid": (x, y, z), "cylinder": (2 * x, 2 * x, z), "sphere": (2 * x,) * 3}
-        self._things[T].solid = replace(solid, shape=Shape(kind=kind, size=size[kind]))
+        self._things[T].solid = replace(solid, shape=sized(solid.shape.kind, x, y, z))
         self.world.rebuild_thing(T, self._thing_look(T))
 
     # --- obstacles ---------------------------------------------------------------------
@@ -336,9 +329,9 @@ class ThingsAPI(APIBase):
                        sizeY: float, sizeZ: float, rgb24: int) -> int:  # fmt: skip
         """A static box of edges (sizeX, sizeY, sizeZ) m centred at (posx, posY, posZ),
         unrotated, coloured `rgb24`: its index (SimTwo's spelling)."""
-        ob = Obstacle(name=str(ID), shape=Shape(kind="cuboid", size=(sizeX, sizeY, sizeZ)),
+        ob = Obstacle(name=str(ID), shape=sized("cuboid", sizeX, sizeY, sizeZ),
                       pose=Pose3D(position=(posx, posY, posZ)),
-                      look=Look(color=rgb24_color(rgb24)), surface=Surface())  # fmt: skip
+                      look=Look(color=rgb24_rgba(rgb24)), surface=Surface())  # fmt: skip
         if not ob.shape.has_volume:
             raise ScriptError(f"AddOBstacleBox: size ({sizeX}, {sizeY}, {sizeZ}) has no volume")
         index = self.world.add_obstacle(ob)
