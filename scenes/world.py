@@ -107,6 +107,7 @@ class World:
         # `revision` counts those changes, so that what caches their bodies knows when to look.
         self.revision = 0
         self._things = list(self._bodies.things)
+        self._thing_models = list(scene.things[: len(self._things)])  # what each thing is
         self._obstacles = list(self._bodies.obstacle_ids)
         # Things and obstacles are drawn by body, as their indices move when one is deleted.
         self._visuals = dict(self._bodies.visuals)
@@ -159,6 +160,12 @@ class World:
             raise IndexError(f"no thing {index} (there are {len(self._things)})")
         return self._things[index]
 
+    def thing_model(self, index: int) -> Solid:
+        """What thing `index` is now: its scene solid, or what a script added or rebuilt it
+        as (the pose is the one it was built at)."""
+        self.thing_body(index)  # IndexError when there is no such thing
+        return self._thing_models[index]
+
     def thing_count(self) -> int:
         """How many things there are now (GetThingsCount)."""
         return len(self._things)
@@ -167,6 +174,7 @@ class World:
         """A free body for `solid` at `solid.pose`, appended to the things: its index."""
         body, visual = self._builder.thing(solid, ("added", len(self._visuals)))
         self._things.append(body)
+        self._thing_models.append(solid)
         self.revision += 1
         self._set_visual(("thing-body", body), visual)
         return len(self._things) - 1
@@ -189,6 +197,7 @@ class World:
         pb.changeDynamics(body, -1, lateralFriction=mu, physicsClientId=self.client)
         self._remove_body(old)
         self._things[index] = body
+        self._thing_models[index] = placed
         self.revision += 1
         self._set_visual(("thing-body", body), visual)
 
@@ -196,6 +205,7 @@ class World:
         """Remove thing `index`; the things after it move down one index, as in SimTwo."""
         self._remove_body(self.thing_body(index))
         del self._things[index]
+        del self._thing_models[index]
         self.revision += 1
 
     def add_obstacle(self, obstacle: Obstacle) -> int:

@@ -250,8 +250,16 @@ def _links(world: World) -> dict[tuple[int, int], _Link]:
             continue  # no volume: not in the world
         what = HitObject(ob.name, canvas=ob.canvas is not None)
         out[(body, -1)] = _Link(-1, "", (_Part(what, ob.shape, Pose3D()),))
-    for i, thing in enumerate(scene.things[: world.thing_count()]):
-        key = (world.thing_body(i), -1)
+    out.update(_thing_links(world))
+    return out
+
+
+def _thing_links(world: World) -> dict[tuple[int, int], _Link]:
+    """The things' links as they are now: scene things, and those scripts added or rebuilt
+    (SetThingSize, MeshThing), with the flags of what each is."""
+    out: dict[tuple[int, int], _Link] = {}
+    for i in range(world.thing_count()):
+        thing, key = world.thing_model(i), (world.thing_body(i), -1)
         what = HitObject(thing.name, thing.flags, thing.canvas is not None, body=key)
         out[key] = _Link(-1, "", (_Part(what, thing.shape, Pose3D()),))
     return out
@@ -310,8 +318,9 @@ class Sensors:
         return things | frozenset(w.static_bodies()[1:])
 
     def _forget_removed(self) -> None:
-        """Forget the things and obstacles a script deleted: PyBullet may reuse their ids (for
-        what scripts add, and the ids they take, a ray reports a solid with no flags)."""
+        """Follow the things and obstacles a script added, rebuilt or deleted: PyBullet may
+        reuse a removed body's id, and a rebuilt thing keeps its flags under its new body (an
+        obstacle a script adds has none)."""
         if self.world.revision == self._revision:
             return  # nothing added, rebuilt or deleted since the last look
         self._revision = self.world.revision
@@ -319,6 +328,7 @@ class Sensors:
         for body in self._statics - now:
             self._links.pop((body, -1), None)
         self._statics = now
+        self._links.update(_thing_links(self.world))
 
     def _from_file_frame(
         self, robot: int, body: str, origins: np.ndarray, dirs: np.ndarray

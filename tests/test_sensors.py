@@ -246,6 +246,9 @@ def test_things_are_sensed_and_deleted_ones_forgotten(tmp_path: Path) -> None:
     with Sim(scenes.load(tmp_path), image_size=(64, 48)) as sim:
         api = sim.api
         assert [api.GetSensorVal(0, i) for i in range(2)] == [1.0, 1.0]  # the metallic can
+        api.SetThingSize(0, 0.06, 0.05, 0.05)  # rebuilt as a new PyBullet body
+        _refresh(sim)
+        assert [api.GetSensorVal(0, i) for i in range(2)] == [1.0, 1.0]  # still metallic
         api.DeleteThing("can")
         _refresh(sim)
         assert [api.GetSensorVal(0, i) for i in range(2)] == [0.0, 0.0]
