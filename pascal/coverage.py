@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -149,18 +150,6 @@ ABSENT = {
         "LCL menus: there is no window to put them in",
     ),
     "IdispatchInvoke": "COM automation (Windows only)",
-    **dict.fromkeys(
-        [
-            "ClearAStarMap",
-            "SetupAStarMap",
-            "AddAStarObstacleCircle",
-            "AddAStarObstacleRect",
-            "CalcAStarPath",
-            "GetAStarPathPoint",
-            "GetAStarPathCount",
-        ],
-        "not provided yet: the call stops the script with a message saying so",
-    ),
 }
 
 # Interface names of the host's units that are the link's, not SimTwo's.
@@ -246,3 +235,29 @@ def sim_functions() -> frozenset[str]:
     found = re.findall(r"(?:function|procedure)\s+(\w+)[^;]*(?:\([^)]*\))?[^;]*;\s*begin\s+"
                        r"(?:Result\s*:=\s*Ret\w+\(Call|CallProc)\(", impl)  # fmt: skip
     return frozenset(found)
+
+
+PROVIDERS = ("sim", "host", "fpc", "headless", "absent")
+
+
+def markdown(entries: list[Entry]) -> str:
+    """The coverage as docs/pascal.md shows it: counts by group, then what each headless or
+    absent name (and each of the sim's that differs headless) does."""
+    groups: dict[str, Counter[str]] = {}
+    for e in entries:
+        groups.setdefault(e.group, Counter())[e.provider] += 1
+    total: Counter[str] = sum(groups.values(), Counter())
+    rows = ["| group | names | " + " | ".join(PROVIDERS) + " |", "|---|--:|" + "--:|" * 5]
+    for group, count in groups.items():
+        cells = " | ".join(str(count[p] or "") for p in PROVIDERS)
+        rows.append(f"| {group} | {count.total()} | {cells} |")
+    cells = " | ".join(f"**{total[p]}**" for p in PROVIDERS)
+    rows.append(f"| **all** | **{len(entries)}** | {cells} |")
+    notes: dict[str, list[str]] = {}
+    for e in entries:
+        if e.note:
+            notes.setdefault(e.note, []).append(e.name)
+    rows += ["", "What the *headless* and *absent* names (and the sim's that differ headless) do:",
+             ""]  # fmt: skip
+    rows += [f"- {', '.join(f'`{n}`' for n in names)}: {note}." for note, names in notes.items()]
+    return "\n".join(rows)

@@ -3,16 +3,17 @@ serial port, Modbus), the link's conversions, and the funclist coverage."""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pascal.build import PascalError
-from pascal.coverage import coverage, sim_functions
+from pascal.coverage import coverage, markdown, sim_functions
 from pascal.devices import FilePort, key_codes, parse_keys, parse_presses
 from pascal.dispatch import Dispatcher, encode, hex_text
-from sim.api.records import TAxisState, TPoint3D
+from sim.api.records import TAxisState, TPoint, TPoint3D
 from sim.api.sheet import Sheet
 
 
@@ -186,7 +187,82 @@ def test_every_funclist_name_is_provided_or_listed(simtwo_scenes: Path):
     for e in entries:
         if e.provider in ("headless", "absent"):
             assert e.note, e.name  # each says what it does headless
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "pascal.md").read_text()
+    assert markdown(entries) in docs  # the table there is this one
     # every scene's list is covered (older SimTwo versions list fewer)
     for folder in ("CartPole", "RobotFactoryLite2022", "base", "default"):
         assert not [e.name for e in coverage(simtwo_scenes / folder / "funclist.txt")
                     if e.provider == "missing"], folder  # fmt: skip
+
+
+# --- A* path planning (PathFinder.pas, AStar.pas) -------------------------------------------
+
+
+def _optimal(blocked: set[tuple[int, int]], start, target) -> int:
+    """The least cost (1/65536 units) from start to target, by a plain Dijkstra."""
+    import heapq
+
+    from sim.api.planning import NEIGHBOURS, SIZE
+
+    best = {start: 0}
+    queue = [(0, start)]
+    while queue:
+        g, cell = heapq.heappop(queue)
+        if cell == target:
+            return g
+        for dx, dy, step in NEIGHBOURS:
+            nxt = (cell[0] + dx, cell[1] + dy)
+            inside = 0 < nxt[0] < SIZE - 1 and 0 < nxt[1] < SIZE - 1
+            if inside and nxt not in blocked and g + step < best.get(nxt, 1 << 60):
+                best[nxt] = g + step
+                heapq.heappush(queue, (g + step, nxt))
+    raise AssertionError("unreachable")
+
+
+def test_astar_finds_a_shortest_path_round_a_wall(api):
+    from sim.api.planning import DIAGONAL, FIXED, NEIGHBOURS
+
+    api.ClearAStarMap()
+    api.SetupAStarMap(10, 10, 20, 10, 1.0)
+    api.CalcAStarPath()
+    # nothing in the way: the straight row of 11 cells
+    assert api.GetAStarPathCount() == 11
+    assert [api.GetAStarPathPoint(i) for i in (0, 5, 10, 99)] == [
+        TPoint(10, 10), TPoint(15, 10), TPoint(20, 10), TPoint(20, 10)]  # fmt: skip
+    api.ClearAStarMap()
+    api.AddAStarObstacleRect(15, 4, 15, 16)  # a wall across the row, x = 15, y = 4..16
+    api.SetupAStarMap(10, 10, 20, 10, 1.0)
+    api.CalcAStarPath()
+    path = [api.GetAStarPathPoint(i) for i in range(api.GetAStarPathCount())]
+    assert (path[0], path[-1]) == (TPoint(10, 10), TPoint(20, 10))
+    blocked = {(15, y) for y in range(4, 17)}
+    steps = {(dx, dy): cost for dx, dy, cost in NEIGHBOURS}
+    cost = 0
+    for a, b in itertools.pairwise(path):
+        assert (b.x, b.y) not in blocked
+        cost += steps[(b.x - a.x, b.y - a.y)]  # every step to one of the 8 neighbours
+    assert cost == _optimal(blocked, (10, 10), (20, 10))
+    # by hand: round the wall's end at (15, 17) (or (15, 3)): 5 diagonals and 2 straight steps
+    # from (10, 10) up to it, as many down to (20, 10)
+    assert cost == 10 * DIAGONAL + 4 * FIXED
+
+
+def test_astar_moves_a_blocked_target_and_says_when_there_is_no_path(api):
+    from sim.api.planning import TPoint as Point
+
+    api.ClearAStarMap()
+    api.AddAStarObstacleCircle(30.0, 30.0, 3.0)
+    assert api.astar.state[30, 30] == 1 and api.astar.state[30, 32] == 1
+    api.SetupAStarMap(20, 30, 30, 30, 0.0)
+    api.CalcAStarPath()
+    end = api.GetAStarPathPoint(api.GetAStarPathCount() - 1)
+    assert end != Point(30, 30) and api.astar.state[end.x, end.y] != 1  # the nearest free cell
+    api.ClearAStarMap()
+    api.AddAStarObstacleRect(40, 1, 40, 126)  # a wall from border to border
+    api.SetupAStarMap(20, 30, 60, 30, 0.0)
+    api.CalcAStarPath()
+    assert api.GetAStarPathCount() == 0
+    with pytest.raises(Exception, match="GetAStarPathPoint: no point 0"):
+        api.GetAStarPathPoint(0)
+    with pytest.raises(Exception, match="outside the 128 × 128 grid"):
+        api.AddAStarObstacleRect(120, 0, 130, 0)
