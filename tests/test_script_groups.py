@@ -181,3 +181,18 @@ end;
     turned = total * 2 * math.pi / 1000
     wrapped = math.remainder(turned, 2 * math.pi)
     assert abs(math.remainder(pos[-1] - wrapped, 2 * math.pi)) < 3 * 2 * math.pi / 1000
+
+
+def test_a_star_from_a_script(cache, tmp_path, probe) -> None:
+    script = """
+procedure Control;
+var p: TPoint;
+begin
+  ClearAStarMap;
+  SetupAStarMap(10, 10, 20, 10, 1);
+  CalcAStarPath;
+  p := GetAStarPathPoint(5);
+  WriteLn(Format('%d %d %d', [GetAStarPathCount, p.x, p.y]));
+end;
+"""
+    assert run(cache, tmp_path, script, probe, 1) == ["11 15 10"]  # the straight row of cells
