@@ -153,7 +153,7 @@ ABSENT = {
 }
 
 # Interface names of the host's units that are the link's, not SimTwo's.
-_HOST_ONLY = frozenset({"hostrun", "tscriptproc", "matrixtowire", "matrixfromwire",
+LINK_HELPERS = frozenset({"hostrun", "tscriptproc", "matrixtowire", "matrixfromwire",
                         "numbertowire", "wirenumber"})  # fmt: skip
 _ROUTINE = re.compile(r"^\s*(?:function|procedure)\s+(\w+)", re.IGNORECASE | re.MULTILINE)
 _CONST_OR_TYPE = re.compile(r"^\s*(\w+)\s*=", re.MULTILINE)
@@ -189,7 +189,7 @@ def host_names(host_dir: Path = HOST_DIR) -> frozenset[str]:
                                 interface, re.IGNORECASE | re.DOTALL):  # fmt: skip
             for decl in re.findall(r"([\w\s,]+):", block):
                 names.update(n.strip().lower() for n in decl.split(",") if n.strip())
-    return frozenset(names - _HOST_ONLY)
+    return frozenset(names - LINK_HELPERS)
 
 
 def python_names() -> frozenset[str]:

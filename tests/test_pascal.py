@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from pascal.build import INSTALL_HINT, SHIPPED, PascalError, compile_script, find_fpc
+from pascal.coverage import LINK_HELPERS
 from pascal.dispatch import Dispatcher
 from pascal.funclist import read_funclist, unknown_calls
 from pascal.lockstep import Host, Outcome
@@ -261,7 +262,7 @@ def test_the_host_declares_only_what_simtwo_registers(funclist) -> None:
     for unit in HOST_UNIT.parent.glob("simtwo*.pas"):
         interface = unit.read_text(encoding="latin-1").split("implementation")[0]
         routines |= {m.lower() for m in _routines(interface)}
-    routines -= {"hostrun", "matrixtowire", "matrixfromwire", "numbertowire", "wirenumber"}
+    routines -= LINK_HELPERS
     assert len(routines) > 300
     assert routines <= funclist, sorted(routines - funclist)
 

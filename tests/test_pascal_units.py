@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from pascal.build import INSTALL_HINT
-from pascal.funclist import read_funclist
 
 HOST = Path(__file__).resolve().parents[1] / "pascal" / "host"
 UNITS = ("simtwoutils.pas", "simtwonet.pas", "simtwogui.pas")
@@ -452,12 +451,3 @@ def test_key_codes_and_colours_have_windows_and_lcl_values(out) -> None:
     assert len(codes) == 101  # SimTwo's list (ODERobotsPublished.pas)
     assert int(codes["VK_UP"], 16) == 38 and int(codes["VK_OEM_CLEAR"], 16) == 254
     assert "VK_A" not in codes  # SimTwo registers no letters: scripts write Ord('A')
-
-
-def test_the_units_declare_only_simtwos_routines(simtwo_scenes: Path) -> None:
-    funclist = read_funclist(simtwo_scenes / "RobotFactoryPro2022" / "funclist.txt")
-    for unit in UNITS:
-        interface = (HOST / unit).read_text(encoding="latin-1").split("\nimplementation")[0]
-        names = re.findall(r"^(?:function|procedure)\s+(\w+)", interface, re.MULTILINE)
-        assert names, unit
-        assert {n.lower() for n in names} <= funclist, unit
