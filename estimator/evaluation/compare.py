@@ -58,6 +58,8 @@ from estimator.training.config import TrainConfig
 from estimator.training.splits import split_indices
 
 if TYPE_CHECKING:
+    import torch
+
     from estimator.estimate import Estimator
 
 SPLIT_FRACTIONS = TrainConfig.split  # as `train` splits
@@ -91,12 +93,14 @@ def compare(
     fuse_markers: bool = False,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    device: str | torch.device = "auto",
 ) -> dict[str, Any]:
     """Run the comparison and write comparison.md, comparison.json, robustness.png and the
     first split's baselines (analytic/, marker-map/, forest/) into `out`. Returns the JSON.
     `fuse_markers`: each CNN model is also scored fused with the analytic marker method
     (`estimator.markers.fusion`), as a method of its own. `route` is driven by `route_driver`
-    (`RouteDriver`)."""
+    (`RouteDriver`). Each CNN runs in onnxruntime on `device` (`onnx_providers`: CUDA's
+    provider with onnxruntime-gpu), so its timings are those of that device."""
     import scenes
     from estimator.markers.fusion import with_markers
 
@@ -119,7 +123,7 @@ def compare(
     files = [r.file for r in rows]
     poses = np.array([(r.x, r.y, r.theta) for r in rows])
     log(f"{ds.folder}: {len(files)} usable images, {size[0]}×{size[1]}, robot {attitude}")
-    cnns = [_load_cnn(m, scene) for m in models]
+    cnns = [_load_cnn(m, scene, device) for m in models]
     paper_measured = any(est.info.preset == "paper" for _, est, _ in cnns)
     # What runs fused is the CNN's graph: the markers add nothing to its size.
     fused = (
@@ -227,10 +231,12 @@ def _marker_method(b: MarkerBaseline) -> Method:
     return Method(b.name, b.predict_batch, None, b)  # its size is known once it is saved
 
 
-def _load_cnn(model: str | Path, scene) -> tuple[str, Any, float | None]:
+def _load_cnn(
+    model: str | Path, scene, device: str | torch.device
+) -> tuple[str, Any, float | None]:
     from estimator.model.inference import PoseEstimator
 
-    est = PoseEstimator.load(model, scene.content_hash, runtime="onnx")
+    est = PoseEstimator.load(model, scene.content_hash, runtime="onnx", device=device)
     preset = est.info.preset
     name = f"CNN, {preset} preset ({Path(model).name})"
     # The size of what runs: the whole network's ONNX graph (weights.pt leaves out the

@@ -13,10 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
 import estimator.evaluation.report as report
 from estimator.data.dataset import DATASET_JSON, MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
+from estimator.device import autocast, mixed_precision, resolve_device
 from estimator.estimate import TrainedOn
 from estimator.files import file_sha256
 from estimator.markers.baselines import analytic, is_baseline, load_estimator, observe
@@ -67,10 +69,13 @@ def evaluate_dataset(
     progress: bool = True,
     part: str = "test",
     fuse_markers: bool = False,
+    device: str | torch.device | None = None,
 ) -> Evaluation:
     """The model's poses on a dataset's images, against their labels; `part` as in
     `scored_files`. `fuse_markers`: the poses the model fused with the analytic marker method
-    of the dataset's scene would give, as `estimator.markers.fusion.FusedEstimator` serves them."""
+    of the dataset's scene would give, as `estimator.markers.fusion.FusedEstimator` serves them.
+    `device`: where the network runs (None: where `loaded`'s model is; else it is moved
+    there), the trunk in `mixed_precision`'s dtype (float16 on CUDA), the heads in float32."""
     if fuse_markers:  # before any work: a model fusion has no weights for is refused
         from estimator.markers.fusion import fusion_weights
 
@@ -82,13 +87,17 @@ def evaluate_dataset(
     by_file = {r.file: r for r in ds.rows}
     true = np.array([(by_file[f].x, by_file[f].y, by_file[f].theta) for f in files])
     model = loaded.model
+    if device is not None:
+        model.to(resolve_device(device))
+    on = next(model.parameters()).device
     # Training cached the features of every image it could use, in manifest order: a part
     # of its split is read from that entry rather than computed again under a key of its own.
     key = trunk_key(loaded)
     feats = _from_training_cache(loaded, ds, files, key) if held_out else None
     if feats is None:
-        feats = trunk_features(ds, files, model.trunk, key, progress=progress)
-    pred = predict_features(model.heads, feats, progress=progress)
+        trunk = _OnDevice(model.trunk, on, mixed_precision(on))
+        feats = trunk_features(ds, files, trunk, key, progress=progress)
+    pred = predict_features(_OnDevice(model.heads, on), feats, progress=progress)
     fused = None
     if fuse_markers:
         pred, taken = _fused(loaded, ds, files, pred, weights, progress)
@@ -96,6 +105,32 @@ def evaluate_dataset(
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
                       part if held_out else None, fused)  # fmt: skip
+
+
+class _OnDevice(torch.nn.Module):
+    """`module` (on `device`) for callers that hand it CPU tensors: its tensor arguments
+    copied onto the device, it runs under `autocast(device, dtype)`, and its output comes back
+    on the CPU as float32. On the CPU in float32 it is `module` itself."""
+
+    def __init__(
+        self, module: torch.nn.Module, device: torch.device, dtype: torch.dtype | None = None
+    ) -> None:
+        super().__init__()
+        self.module, self.device, self.dtype = module, device, dtype
+
+    def forward(self, *args):
+        with autocast(self.device, self.dtype):
+            out = self.module(*(_onto(a, self.device) for a in args))
+        return out.float().cpu()
+
+
+def _onto(value, device: torch.device):
+    """`value` with its tensors (alone or in a tuple) copied onto `device`."""
+    if isinstance(value, torch.Tensor):
+        return value.to(device, non_blocking=True)
+    if isinstance(value, tuple):
+        return tuple(_onto(v, device) for v in value)
+    return value
 
 
 def _fused(
@@ -235,12 +270,14 @@ def evaluate(
     progress: bool = True,
     part: str = "test",
     fuse_markers: bool = False,
+    device: str | torch.device = "auto",
 ) -> tuple[list[Evaluation], dict]:
     """Evaluate the model in `model_dir` on each dataset (`part` as in `scored_files`;
-    `fuse_markers` as in `evaluate_dataset`); write report.md, metrics.json, plots and each
-    dataset's per-image poses (`report.PREDICTIONS_CSV`) into `out` (default
-    MODEL_DIR/eval-<first dataset>, with -<part> appended for a part other than test, then
-    -fused when fused). Returns the evaluations and the metrics.json content."""
+    `fuse_markers` as in `evaluate_dataset`), its network on `device`
+    (`estimator.device.resolve_device`; marker baselines run on the CPU); write report.md,
+    metrics.json, plots and each dataset's per-image poses (`report.PREDICTIONS_CSV`) into
+    `out` (default MODEL_DIR/eval-<first dataset>, with -<part> appended for a part other
+    than test, then -fused when fused). Returns the evaluations and the metrics.json content."""
     answered: dict[str, float] = {}
     if is_baseline(model_dir) and part != "test":
         raise ValueError(f"{model_dir}: a marker baseline is scored on test images only")
@@ -255,7 +292,7 @@ def evaluate(
             e, answered[Path(d).name] = evaluate_baseline(b, model_dir, d, keep_ambiguous, progress)
             evals.append(e)
     else:
-        loaded = load_model(model_dir)
+        loaded = load_model(model_dir, device)
         opts = {"keep_ambiguous": keep_ambiguous, "progress": progress, "part": part}
         evals = [evaluate_dataset(loaded, d, fuse_markers=fuse_markers, **opts) for d in datasets]
     default = Path(model_dir) if str(model_dir) != "analytic" else Path("analytic-eval")

@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from estimator.device import resolve_device
 from estimator.estimate import TrainedOn
 from estimator.files import read_description, replacing, write_json
 from estimator.model.backbones import VGG16_NAMES, backbone_names, backbone_spec
@@ -251,18 +252,24 @@ def read_split(folder: str | Path) -> tuple[list[str], list[str] | None]:
     return test, val
 
 
-def load_model(folder: str | Path) -> LoadedModel:
-    """The model in `folder`, in eval mode with gradients off; ModelError if it does not load."""
+def load_model(folder: str | Path, device: str | torch.device = "auto") -> LoadedModel:
+    """The model in `folder` on `device` (`estimator.device.resolve_device`'s spelling), in
+    eval mode with gradients off; ModelError if it does not load, RuntimeError when `device`
+    is not on this machine.
+
+    weights.pt's tensors are mapped onto `device` whichever device saved them."""
+    device = resolve_device(device)
     folder = Path(folder)
     info = read_model_info(folder)
     try:
         model = build_model(info.network)
     except (KeyError, TypeError, ValueError) as e:
         raise ModelError(f'{folder / MODEL_JSON}: bad "network" section: {e!r}') from e
+    model = model.to(device)  # first: the weights are then copied once, onto the device
     path = folder / WEIGHTS
     if not path.is_file():
         raise ModelError(f"{path}: missing")
-    state = read_state_dict(path, error=ModelError)
+    state = read_state_dict(path, error=ModelError, device=device)
     base = info.base
     if base is not None:
         reference = _base_state(info.network)

@@ -34,14 +34,21 @@ def _load_failure(exc: Exception) -> str:
 
 
 def read_state_dict(
-    path: Path, hint: str = "", error: type[ValueError] = BackboneError
+    path: Path,
+    hint: str = "",
+    error: type[ValueError] = BackboneError,
+    device: str | torch.device = "cpu",
 ) -> dict[str, torch.Tensor]:
     """Tensors of a state_dict file, read without unpickling arbitrary objects; `error`
-    naming the file when it is missing (`hint` appended), unreadable or not a state_dict."""
+    naming the file when it is missing (`hint` appended), unreadable or not a state_dict.
+
+    The tensors are mapped onto `device` whatever device they were saved from, so a file
+    written on a GPU machine reads on a CPU-only one and the reverse.
+    """
     if not path.is_file():
         raise error(f"{path}: no such weights file{hint}")
     try:
-        obj = torch.load(path, weights_only=True, map_location="cpu")
+        obj = torch.load(path, weights_only=True, map_location=device)
     except Exception as exc:
         # torch.load reports corrupt files and refused pickles with many exception types
         # (UnpicklingError, RuntimeError from the zip reader, EOFError, ...).
