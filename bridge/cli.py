@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from bridge.endpoints import DEFAULT_HOST, DEFAULT_UDP_PORT, DEFAULT_ZMQ_PORT, Endpoints
+from estimator.device import DEVICE_HELP, device_spec
 from estimator.options import RUNTIMES
 from scenes.camera import RENDERERS
 from scenes.cliargs import examples, positive_float, positive_int
@@ -27,6 +28,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
             "serve",
             "serve --simtwo-camera tcp://127.0.0.1:9899",
             "serve --model analytic --zmq --udp off",
+            "serve --runtime torch --device cuda",
         ),
     )
     s.add_argument("--model", type=Path, default=None,
@@ -76,6 +78,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="what runs the network: onnx (onnxruntime, the default: several "
                    "times faster on a CPU; the graph is cached as MODEL/model.onnx) or "
                    "torch")  # fmt: skip
+    s.add_argument("--device", type=device_spec, default="auto",
+                   help=DEVICE_HELP + "; onnxruntime runs on CUDA with the onnxruntime-gpu "
+                   "package, which auto takes where it is installed")  # fmt: skip
     s.add_argument("--threads", type=positive_int, default=None,
                    help="threads of the network (default: as many as the runtime picks, one "
                    "per core)")  # fmt: skip
@@ -114,14 +119,14 @@ def _serve(args: argparse.Namespace) -> int:
     args.model = args.model or BUNDLED_MODEL
     service = PoseService.open(args.model, args.scene, renderer=args.renderer,
                                runtime=args.runtime, threads=args.threads,
-                               fuse_markers=args.fuse_markers)  # fmt: skip
+                               fuse_markers=args.fuse_markers, device=args.device)  # fmt: skip
     try:
         server = Server(service, endpoints, backlog=args.backlog, max_wait_ms=args.max_wait_ms)
     except Exception:
         service.close()
         raise
     w, h = service.estimator.input_size
-    print(f"simtwo-bridge serve: model {args.model} ({w}×{h}, {args.runtime}), "
+    print(f"simtwo-bridge serve: model {args.model} ({w}×{h}, {_runs_on(service.estimator)}), "
           f"scene {service.scene.folder}")  # fmt: skip
     for line in server.listening:
         print(f"listening: {line}")
@@ -139,6 +144,13 @@ def _serve(args: argparse.Namespace) -> int:
     print(f"stopped: {c.answered} answered, {c.errors} errors, {c.rejected} rejected as stale "
           f"or busy, {c.dropped} dropped", file=sys.stderr)  # fmt: skip
     return 0
+
+
+def _runs_on(estimator) -> str:
+    """Where `estimator`'s network runs (`PoseEstimator.runs_on`, that of a fused one's CNN);
+    a marker baseline runs on the CPU."""
+    cnn = getattr(estimator, "cnn", estimator)
+    return getattr(cnn, "runs_on", "marker baseline, on the CPU")
 
 
 def _udp_arg(text: str) -> tuple[str, int] | str:

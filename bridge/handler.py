@@ -75,16 +75,23 @@ class PoseService:
         runtime: str = "onnx",
         threads: int | None = None,
         fuse_markers: bool = False,
+        device: str = "auto",
     ) -> PoseService:
         """Load `model` (a CNN model directory, a baseline directory, or ``analytic``:
         `estimator.markers.baselines.load_estimator`) and `scene` (default: the bundled scene);
-        warns when a CNN was trained on another scene. runtime and threads: as `PoseEstimator.load`.
-        fuse_markers: average a CNN's pose with the scene's markers' where they agree
-        (`estimator.markers.fusion`)."""
-        from estimator.markers.baselines import load_estimator
+        warns when a CNN was trained on another scene. runtime, threads and device: as
+        `PoseEstimator.load` (a marker baseline runs on the CPU). fuse_markers: average a
+        CNN's pose with the scene's markers' where they agree (`estimator.markers.fusion`)."""
+        from estimator.markers.baselines import is_baseline, load_estimator
 
         loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
-        estimator = load_estimator(model, loaded, runtime, threads)
+        if is_baseline(model):
+            estimator = load_estimator(model, loaded)
+        else:
+            from estimator.model.inference import PoseEstimator
+
+            estimator = PoseEstimator.load(model, loaded.content_hash, runtime, threads,
+                                           device=device)  # fmt: skip
         if fuse_markers:
             from estimator.markers.fusion import with_markers
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from estimator.device import DEVICE_HELP, device_spec
 from scenes.cliargs import UsageError, examples, positive_float, positive_int
 
 
@@ -38,6 +39,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--fuse-markers", action="store_true",
                    help="with --estimator local, average the CNN's pose with the scene's "
                    "markers' where they agree (as serve --fuse-markers)")  # fmt: skip
+    s.add_argument("--device", type=device_spec, default="auto",
+                   help=DEVICE_HELP + "; with --estimator local, the model runs in onnxruntime, "
+                   "on CUDA with the onnxruntime-gpu package (as serve --device)")  # fmt: skip
     s.add_argument("--route", type=Path, default=None,
                    help="route file (TOML; default: the scene's routes/tour.toml)")  # fmt: skip
     s.add_argument("--estimator", default="local", metavar="local|udp://…|tcp://…",
@@ -89,7 +93,13 @@ def _sim(args: argparse.Namespace) -> int:
             raise UsageError(f"no model is shipped for {scene.folder}: pass --model MODEL_DIR "
                              "(a trained model directory), or --model analytic to localize by "
                              "the scene's markers")  # fmt: skip
-        estimator = load_estimator(args.model, scene, runtime="onnx")
+        if is_baseline(args.model):
+            estimator = load_estimator(args.model, scene)
+        else:
+            from estimator.model.inference import PoseEstimator
+
+            estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx",
+                                           device=args.device)  # fmt: skip
         if args.fuse_markers:
             from estimator.markers.fusion import with_markers
 
