@@ -9,7 +9,9 @@ cannot go together, a value that makes no sense); 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -105,3 +107,33 @@ def output_file(*suffixes: str) -> Callable[[str], Path]:
 
     parse.__name__ = "file name"
     return parse
+
+
+_DURATION = re.compile(r"(?:(\d+(?:\.\d+)?)h)?(?:(\d+(?:\.\d+)?)m(?:in)?)?(?:(\d+(?:\.\d+)?)s)?")
+
+
+def duration(text: str) -> float:
+    """An argparse type for a length of time, in seconds: ``90m``, ``2h``, ``1h30m``,
+    ``45s``, ``1.5h``, or a bare number of seconds; refuses zero and other spellings."""
+    spelled = text.strip().lower().replace(" ", "")
+    try:
+        seconds = float(spelled)
+    except ValueError:
+        match = _DURATION.fullmatch(spelled)
+        if not spelled or match is None:
+            raise argparse.ArgumentTypeError(
+                f"expected a duration such as 90m, 2h, 1h30m or 45s, got {text!r}"
+            ) from None
+        h, m, s = (float(g) if g else 0.0 for g in match.groups())
+        seconds = 3600 * h + 60 * m + s
+    if not (seconds > 0 and math.isfinite(seconds)):
+        raise argparse.ArgumentTypeError(f"expected a duration longer than zero, got {text!r}")
+    return seconds
+
+
+def duration_text(seconds: float) -> str:
+    """A length of time for people: ``45 s``, ``12 min``, ``1 h 30 min``."""
+    if seconds < 90:
+        return f"{max(seconds, 1):.0f} s"
+    minutes = round(seconds / 60)
+    return f"{minutes} min" if minutes < 90 else f"{minutes // 60} h {minutes % 60:02d} min"

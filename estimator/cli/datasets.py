@@ -14,6 +14,7 @@ from scenes.camera import RENDERERS
 from scenes.cliargs import (
     EXIT_INTERRUPTED,
     UsageError,
+    duration_text,
     examples,
     non_negative_int,
     output_file,
@@ -228,15 +229,8 @@ def _plan_text(plan: CollectPlan, workers: int | None, seconds: float | None) ->
     workers = f"{d['workers']} worker{'s' * (d['workers'] != 1)}"
     line = f"{plan.folder}: {plan.todo:,} images to render{there}, {workers}"
     if seconds is not None and plan.todo:
-        line += f"; about {_duration(seconds)} (an estimate, timed on a few renders here)"
+        line += f"; about {duration_text(seconds)} (an estimate, timed on a few renders here)"
     return line
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 90:
-        return f"{max(seconds, 1):.0f} s"
-    minutes = round(seconds / 60)
-    return f"{minutes} min" if minutes < 90 else f"{minutes // 60} h {minutes % 60:02d} min"
 
 
 def _show(args: argparse.Namespace) -> int:
