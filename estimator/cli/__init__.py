@@ -1,5 +1,5 @@
 """The estimator's commands: ``collect`` and ``dataset`` (`datasets`), ``train``,
-``evaluate``, ``predict``, ``export`` and ``compare`` (`models`).
+``evaluate``, ``predict``, ``export`` and ``compare`` (`models`), ``fit`` (`fit`).
 
 A problem with the command line found after parsing (options that do not go together, an
 option that contradicts the --init model's architecture) raises `UsageError` (exit status 2);
@@ -23,10 +23,11 @@ def add_commands(
 ) -> None:
     """Register the estimator's commands on the main parser's subcommands. `route_driver`
     drives ``compare --route`` in a sim (the estimator has none of its own)."""
-    from estimator.cli import datasets, models
+    from estimator.cli import datasets, fit, models
 
     datasets.add_commands(sub)
     models.add_commands(sub, route_driver)
+    fit.add_commands(sub)
 
 
 def chatter(args: argparse.Namespace) -> Callable[[str], None]:
