@@ -10,6 +10,7 @@ from pathlib import Path
 
 from estimator.cli import chatter
 from estimator.device import DEVICE_HELP, device_spec
+from scenes.camera import RENDERERS
 from scenes.cliargs import (
     EXIT_FAILURE,
     EXIT_INTERRUPTED,
@@ -66,6 +67,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="render processes (default: the CPUs this process may use)",
     )
+    f.add_argument(
+        "--renderer",
+        choices=("auto", *RENDERERS),
+        default="auto",
+        help="PyBullet's renderer for the renders: auto times each one that loads "
+        "here (TinyRenderer on the CPU, EGL on a GPU) and takes the faster",
+    )
     f.add_argument("--data", type=Path, metavar="DIR",
                    help="folder for the renders, stages and checkpoints (default: "
                         "MODEL_DIR-data beside the model directory)")  # fmt: skip
@@ -100,8 +108,8 @@ def _fit(args: argparse.Namespace) -> int:
     if args.dry_run:
         return _dry_run(args, region, log)
     request = FitRequest(args.scene, args.out, args.data or default_data(args.out), args.budget,
-                         args.seed, region, args.device, args.workers, not args.quiet,
-                         log)  # fmt: skip
+                         args.seed, region, args.device, args.workers, args.renderer,
+                         not args.quiet, log)  # fmt: skip
     try:
         result = run_fit(request)
     except FitInterrupted as e:
@@ -132,8 +140,10 @@ def _fit(args: argparse.Namespace) -> int:
 def _dry_run(args: argparse.Namespace, region: tuple | None, log) -> int:
     from estimator.fit.calibrate import calibrate
     from estimator.fit.plan import make_plan, plan_text
+    from estimator.fit.run import renderers
 
-    cal = calibrate(args.scene, region, device=args.device, workers=args.workers, log=log)
+    cal = calibrate(args.scene, region, device=args.device, workers=args.workers,
+                    renderers=renderers(args.renderer), log=log)  # fmt: skip
     plan = make_plan(args.budget, cal, args.seed)
     print(json.dumps(plan.to_dict(), indent=1) if args.json else plan_text(plan))
     return 0

@@ -35,7 +35,8 @@ class FitInterrupted(Exception):
 class FitRequest:
     """What ``simtwo-bridge fit`` is asked: the scene folder, the model directory to write,
     the data folder for renders and stages, the budget in seconds, the seed, a region (x0,
-    y0, x1, y1) m or None for the whole field, the torch device, render workers."""
+    y0, x1, y1) m or None for the whole field, the torch device, render workers, the
+    renderer ("auto": the faster of those that load here, timed)."""
 
     scene: Path
     out: Path
@@ -45,6 +46,7 @@ class FitRequest:
     region: tuple[float, float, float, float] | None = None
     device: str = "auto"
     workers: int | None = None
+    renderer: str = "auto"
     progress: bool = True
     log: Callable[[str], None] = print
 
@@ -61,6 +63,13 @@ class FitResult:
     plan: FitPlan
     resumed: bool
     state: FitState = field(repr=False)
+
+
+def renderers(choice: str) -> tuple[str, ...]:
+    """The renderers a fit times for `choice` (``auto``, or one of `scenes.camera.RENDERERS`)."""
+    from scenes.camera import RENDERERS
+
+    return tuple(RENDERERS) if choice == "auto" else (choice,)
 
 
 def default_data(out: Path) -> Path:
@@ -85,7 +94,8 @@ def run_fit(request: FitRequest) -> FitResult:
     def new_plan() -> FitPlan:
         log("calibrating: timing renders, feature extraction and training steps here")
         cal = calibrate(request.scene, request.region, device=request.device,
-                        workers=request.workers, log=log)  # fmt: skip
+                        workers=request.workers, renderers=renderers(request.renderer),
+                        log=log)  # fmt: skip
         return make_plan(request.budget_s, cal, request.seed)
 
     state, resumed = resume_or_start(request.data, options, new_plan)
