@@ -135,6 +135,7 @@ class PoseEstimator:
         float32 on the CPU, `prepare`): the trunk on the device under the mixed precision,
         the heads in float32. On the CPU without it, exactly `self.model(rgb)`."""
         model = self.model
+        # Not pinned: for the few images of a query, pinning costs more than the copy saves.
         x = rgb.to(self.device, non_blocking=True)
         if self.dtype is None:
             return model(x).cpu()
