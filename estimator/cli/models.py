@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from estimator import options
 from estimator.cli import chatter
+from estimator.device import DEVICE_HELP, device_spec
 from scenes.cliargs import (
     EXIT_FAILURE,
     EXIT_INTERRUPTED,
@@ -26,6 +27,11 @@ if TYPE_CHECKING:
     from estimator.evaluation.compare import RouteDriver
 
 
+# The schedules of estimator.training.config.SCHEDULES, spelled here so that --help does not
+# import torch.
+SCHEDULES = ("plateau", "cosine")
+
+
 def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | None) -> None:
     """Register the model commands on the main parser's subcommands; `route_driver` as for
     `estimator.cli.add_commands`."""
@@ -38,9 +44,14 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
         "first repetition's model is saved in --out, with train_log.csv (each epoch's losses "
         "and validation MAE, written as the training goes) and training.png. Ctrl-C (or "
         "SIGINT or SIGTERM) after the first epoch stops the training and saves the best epoch "
-        "so far (exit status 130).",
+        "so far (exit status 130). While it trains, --out holds checkpoint.pt, the last "
+        "epoch's state: run the same command again after an interruption (Ctrl-C, a killed "
+        "process) and it resumes there; it is deleted once the model is saved. Under torchrun "
+        "(torchrun --nproc-per-node N -m simtwo_bridge train ...) each process trains on its "
+        "share of every batch and the first writes.",
         epilog=examples(
             "train data/B1 --out models/B1",
+            "train data/B1 --out models/B1 --device cuda --schedule cosine --epochs 60",
             "train data/B1 --out models/B1-pos --target position --repeats 1 --epochs 40 --json",
             "train data/B3 --init models/B1 --finetune 1 --lr 3e-4 --out models/B3",
         ),
@@ -97,7 +108,15 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
                    help="default: the preset's (32 paper, 64 default)")  # fmt: skip
     t.add_argument("--lr", type=positive_float,
                    help="initial learning rate (default: the preset's)")  # fmt: skip
+    t.add_argument("--schedule", choices=SCHEDULES,
+                   help="learning-rate schedule: plateau (× 0.8 after 3 epochs without a "
+                   "better validation MAE) or cosine (from --lr down to 1e-8 along --epochs, "
+                   "once per epoch) (default plateau)")  # fmt: skip
     t.add_argument("--seed", type=non_negative_int, help="seed of the first split (default 0)")
+    t.add_argument("--device", type=device_spec, default="auto", help=DEVICE_HELP)
+    t.add_argument("--amp", action=argparse.BooleanOptionalAction, default=None,
+                   help="mixed precision: float16 on CUDA, bfloat16 on the CPU (default: on "
+                   "CUDA only)")  # fmt: skip
     t.add_argument("--keep-ambiguous", action="store_true", default=None,
                    help="train on images without a decodable marker too")  # fmt: skip
     t.add_argument("--json", action="store_true",
@@ -207,6 +226,8 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
 def _train(args: argparse.Namespace) -> int:
     from estimator.evaluation.results import save_training
     from estimator.model.modeldir import ModelError
+    from estimator.training import distributed
+    from estimator.training.checkpoint import CHECKPOINT, CheckpointMismatch
     from estimator.training.config import weights_path
     from estimator.training.curves import TRAIN_LOG
     from estimator.training.request import requested_config
@@ -224,6 +245,7 @@ def _train(args: argparse.Namespace) -> int:
         "weight_decay": args.weight_decay,
         "batch_size": args.batch_size,
         "lr": args.lr,
+        "schedule": args.schedule,
         "seed": args.seed,
         "keep_ambiguous": args.keep_ambiguous,
     }
@@ -236,10 +258,24 @@ def _train(args: argparse.Namespace) -> int:
         raise  # the --init model cannot be read: a failure, not a usage error
     except ValueError as e:
         raise UsageError(str(e)) from e
-    with stopped_by_signals():
-        result = train(args.dataset, config, progress=not args.quiet, log=chatter(args),
-                       curves=args.out / TRAIN_LOG)  # fmt: skip
+    checkpoint = args.out / CHECKPOINT
+    try:
+        with stopped_by_signals():
+            result = train(args.dataset, config, progress=not args.quiet, log=chatter(args),
+                           curves=args.out / TRAIN_LOG, device=args.device, amp=args.amp,
+                           checkpoint=checkpoint)  # fmt: skip
+        writer = distributed.is_writer()  # (asked before the process group is left)
+    except CheckpointMismatch as e:
+        raise UsageError(f"{e.path} is the checkpoint of another training "
+                         f"({'; '.join(e.differences)}): delete it to start this one afresh, "
+                         "or pick another --out") from e  # fmt: skip
+    finally:
+        distributed.shutdown()
+    if not writer:
+        return EXIT_INTERRUPTED if result.interrupted else 0  # rank 0 writes and reports
     out = save_training(result, args.out, progress=not args.quiet)
+    if not result.interrupted:  # kept after an interruption: the same command resumes
+        checkpoint.unlink(missing_ok=True)
     if args.json:
         metrics = json.loads((out / "metrics.json").read_text())
         print(json.dumps({**metrics, "model_dir": str(out.resolve())}, indent=1))

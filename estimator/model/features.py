@@ -6,13 +6,20 @@ target and repetition reads the same cached array. The cache lives in the datase
 the key hashes everything the features depend on: the dataset's manifest, the images asked
 for, the backbone, its weights file, the preprocessing, the input size and where the trunk
 ends. An interrupted extraction resumes where it stopped.
+
+The trunk runs on the device asked for, under autocast where mixed precision is on (float16
+on CUDA: the cache holds float16 either way). On CUDA the images are decoded by loader
+worker processes into pinned memory, in batches of `CUDA_BATCH`, so the GPU does not wait
+on PNG decoding; on the CPU they are decoded in this process (its cores run the trunk).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
-from collections.abc import Sequence
+import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +30,7 @@ from tqdm import tqdm
 
 from estimator.data.dataset import MANIFEST, Dataset
 from estimator.data.images import load_image
+from estimator.device import autocast, mixed_precision, resolve_device
 from estimator.files import file_sha256, write_json
 from estimator.model.backbones import backbone_spec, preprocess
 
@@ -30,6 +38,7 @@ CACHE_DIR = "features"
 CACHE_FORMAT = 1
 AUGMENT_KIND = "perturb.augment v1"  # bump when `perturb.augment` changes
 BATCH = 8  # fastest per image for EfficientNet-Lite0 on 2 cores (batch 64 was slower)
+CUDA_BATCH = 64  # a GPU wants large batches; 64 images of 224×168 take 29 MB as float32
 
 
 @dataclass(frozen=True)
@@ -82,13 +91,18 @@ def trunk_features(
     key: TrunkKey,
     *,
     progress: bool = True,
+    device: str | torch.device = "auto",
+    amp: bool | None = None,
 ) -> np.ndarray:
     """Features of `trunk` for the dataset images `files` (relative paths), in that order.
 
     Returns a read-only float16 memory map of shape (len(files), C, h, w). Computed on first
     use and cached in DATASET/features/; a later call with the same inputs reads the cache,
-    and one interrupted part way resumes after the last batch written.
+    and one interrupted part way resumes after the last batch written. The trunk runs on
+    `device` with `amp` as for `device.mixed_precision` (on CUDA by default), and is back on
+    its own device afterwards.
     """
+    dev = resolve_device(device)
     folder = dataset.folder / CACHE_DIR
     name = cache_key(dataset, files, key)
     cached = _complete(folder, name, len(files))
@@ -101,7 +115,9 @@ def trunk_features(
         cached = _complete(folder, name, len(files))
         if cached is not None:
             return cached
-        _extract(dataset, files, trunk, key, folder, name, progress)
+        with _placed(trunk, dev):
+            _extract(dataset, files, trunk, key, folder, name, progress, dev,
+                     mixed_precision(dev, amp))  # fmt: skip
     return np.load(folder / f"{name}.npy", mmap_mode="r")
 
 
@@ -123,12 +139,15 @@ def _extract(
     folder: Path,
     name: str,
     progress: bool,
+    device: torch.device,
+    dtype: torch.dtype | None,
 ) -> None:
     """Compute the entry, continuing after the last batch an interrupted run wrote."""
     data_path, meta_path = folder / f"{name}.npy", folder / f"{name}.json"
     meta = _read_meta(meta_path)
     trunk = trunk.eval()
-    first = _batch_features(trunk, key, [dataset.folder / f for f in files[:1]], 0)
+    images = _Images(dataset.folder, list(files), key)
+    first = _run(trunk, images[0][None], device, dtype)
     shape = (len(files), *first.shape[1:])
     done = int(meta.get("done", 0)) if data_path.is_file() else 0
     if done and tuple(np.load(data_path, mmap_mode="r").shape) != shape:
@@ -143,11 +162,8 @@ def _extract(
         disable=not progress, leave=False,
     )  # fmt: skip
     with bar:
-        for start in range(done, len(files), BATCH):
-            batch = files[start : start + BATCH]
-            arr[start : start + len(batch)] = _batch_features(
-                trunk, key, [dataset.folder / f for f in batch], start
-            )
+        for start, batch in _batches(images, done, device):
+            arr[start : start + len(batch)] = _run(trunk, batch, device, dtype)
             arr.flush()
             _write_meta(meta_path, {**info, "done": start + len(batch), "complete": False})
             bar.update(len(batch))
@@ -155,20 +171,67 @@ def _extract(
     _write_meta(meta_path, {**info, "done": len(files), "complete": True})
 
 
-@torch.inference_mode()
-def _batch_features(
-    trunk: torch.nn.Module, key: TrunkKey, paths: list[Path], start: int
-) -> np.ndarray:
-    """Features of the images at `paths`, rows `start`… of the entry (augmented copies draw
-    from a generator of their seed, copy and row, so a resumed extraction is the same)."""
-    images = [load_image(p, key.input_size) for p in paths]
-    if key.augment is not None:
-        from estimator.data.perturb import augment
+class _Images(torch.utils.data.Dataset):
+    """Row i of an entry: image `files[i]` decoded, resized to the key's input size,
+    perturbed for an augmented copy (from a generator of its seed, copy and row, so a resumed
+    extraction is the same) and preprocessed: float32 3×H×W. Plain data, so that loader
+    workers (spawned on Windows) can take it."""
 
-        seed, copy = key.augment
-        images = [augment(im, np.random.default_rng([seed, copy, start + i]))
-                  for i, im in enumerate(images)]  # fmt: skip
-    return trunk(preprocess(key.backbone, np.stack(images))).numpy().astype(np.float16)
+    def __init__(self, folder: Path, files: list[str], key: TrunkKey) -> None:
+        self.folder, self.files, self.key = folder, files, key
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def __getitem__(self, i: int) -> torch.Tensor:
+        image = load_image(self.folder / self.files[i], self.key.input_size)
+        if self.key.augment is not None:
+            from estimator.data.perturb import augment
+
+            seed, copy = self.key.augment
+            image = augment(image, np.random.default_rng([seed, copy, i]))
+        return preprocess(self.key.backbone, image[None])[0]
+
+
+def _batches(
+    images: _Images, done: int, device: torch.device
+) -> Iterator[tuple[int, torch.Tensor]]:
+    """(first row, batch) of the rows from `done` on: decoded here in batches of `BATCH` on
+    the CPU; on CUDA by loader workers into pinned memory, in batches of `CUDA_BATCH`."""
+    if device.type != "cuda":
+        for start in range(done, len(images), BATCH):
+            stop = min(start + BATCH, len(images))
+            yield start, torch.stack([images[i] for i in range(start, stop)])
+        return
+    rows = torch.utils.data.Subset(images, range(done, len(images)))
+    workers = min(8, max(1, (os.cpu_count() or 2) - 1))
+    loader = torch.utils.data.DataLoader(rows, batch_size=CUDA_BATCH, num_workers=workers,
+                                         pin_memory=True)  # fmt: skip
+    start = done
+    for batch in loader:
+        yield start, batch
+        start += len(batch)
+
+
+@torch.inference_mode()
+def _run(
+    trunk: torch.nn.Module, batch: torch.Tensor, device: torch.device, dtype: torch.dtype | None
+) -> np.ndarray:
+    """The trunk's float16 features of a preprocessed batch, run on `device`."""
+    with autocast(device, dtype):
+        out = trunk(batch.to(device, non_blocking=True))
+    return out.float().cpu().numpy().astype(np.float16)
+
+
+@contextlib.contextmanager
+def _placed(module: torch.nn.Module, device: torch.device) -> Iterator[None]:
+    """`module` on `device` for the block, then back where it was."""
+    home = next(module.parameters(), torch.empty(0)).device
+    module.to(device)
+    try:
+        yield
+    finally:
+        module.to(home)
 
 
 def _read_meta(path: Path) -> dict:

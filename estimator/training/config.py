@@ -12,6 +12,8 @@ from estimator.model.lite0 import packaged_lite0_path
 from estimator.model.network import SKIP_TAIL_BLOCKS
 from estimator.options import LOSSES, TARGETS
 
+SCHEDULES = ("plateau", "cosine")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -34,6 +36,10 @@ class TrainConfig:
     weight_decay: decoupled weight decay (AdamW) per unit learning rate on the tail's and
     heads' weight matrices and kernels (``--weight-decay``); 0 is plain Adam. Biases and
     batch-norm scales are not decayed.
+    schedule: the learning rate's schedule (``--schedule``): "plateau", × `plateau_factor`
+    after `plateau_patience` epochs without a better validation MAE, down to `min_lr`; or
+    "cosine", from `lr` down to `min_lr` along `max_epochs`, stepped once per epoch
+    (`epochs.schedule`). Early stopping applies to both.
     init: a model directory whose tail and heads (and target coding) each repetition starts
     from instead of random weights (``--init``): a warm start, e.g. on re-rendered data. Its
     architecture must be this configuration's; see `warm_start.init_config`.
@@ -55,6 +61,7 @@ class TrainConfig:
     plateau_factor: float = 0.8
     plateau_patience: int = 3
     min_lr: float = 1e-8
+    schedule: str = "plateau"
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
     repeats: int = 3
     seed: int = 0
@@ -75,6 +82,8 @@ class TrainConfig:
             raise ValueError(f"repeats {self.repeats}: expected at least 1")
         if abs(sum(self.split) - 1) > 1e-9 or min(self.split) <= 0:
             raise ValueError(f"split {self.split}: expected three positive fractions summing to 1")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"schedule {self.schedule!r}: expected one of {', '.join(SCHEDULES)}")
         if self.augment < 0:
             raise ValueError(f"augment {self.augment}: expected 0 or more copies")
         if not (math.isfinite(self.weight_decay) and self.weight_decay >= 0):
@@ -125,7 +134,8 @@ PRESET_CONFIGS: dict[str, TrainConfig] = {
 
 
 def config_from_dict(d: dict) -> TrainConfig:
-    """The configuration `TrainConfig.to_dict` gave `d` (model.json's training config)."""
+    """The configuration `TrainConfig.to_dict` gave `d` (model.json's training config); a
+    field that an older model.json lacks (``schedule``, …) takes its default."""
     d = dict(d)
     d["head"] = head_spec_from_dict(d["head"])
     d["coding"] = TargetCoding(**d["coding"])

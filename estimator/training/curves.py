@@ -22,12 +22,18 @@ class TrainLog:
     """The epochs of one training, kept in `rows` and, with a `path`, appended there as they
     come (the file opened for each row, so what is written is on disk whenever the training
     stops). The file is created with the first row: a training stopped before one whole
-    epoch leaves none."""
+    epoch leaves none.
 
-    def __init__(self, path: Path | None = None) -> None:
+    A training resumed from its checkpoint starts from that checkpoint's `rows`: the file is
+    rewritten with them, dropping the rows of epochs run after it, so each epoch is there
+    once; elapsed_s goes on from the last row's."""
+
+    def __init__(self, path: Path | None = None, rows: list[dict] | None = None) -> None:
         self.path = path
-        self.rows: list[dict] = []
-        self._start = time.perf_counter()
+        self.rows: list[dict] = [dict(r) for r in rows or []]
+        self._start = time.perf_counter() - (self.rows[-1]["elapsed_s"] if self.rows else 0.0)
+        if path is not None and self.rows:
+            write_train_log(path, self.rows)
 
     def epoch(self, repeat: int, stage: str, curves: dict) -> None:
         """Record one epoch: `curves` as `epochs.fit` reports them."""
