@@ -212,3 +212,22 @@ def test_the_train_command_resumes_after_a_kill(
     assert [r["epoch"] for r in read_train_log(out / "train_log.csv")] == [1, 2, 3, 4]
     info = json.loads((out / "model.json").read_text())
     assert info["training"]["config"]["schedule"] == "plateau"
+
+
+def test_the_model_commands_take_a_device(tiny: Path, tmp_path: Path, capsys) -> None:
+    model = tmp_path / "m"
+    assert main(["train", str(tiny), "--out", str(model), "--repeats", "1", "--epochs", "1",
+                 "--quiet"]) == 0  # fmt: skip
+    image = str(tiny / json.loads((model / "split.json").read_text())["test"][0])
+    report = tmp_path / "eval"
+    evaluate = ["evaluate", str(model), str(tiny), "--out", str(report), "--json", "--quiet"]
+    assert main([*evaluate, "--device", "cpu"]) == 0
+    assert "MAE" in (report / "report.md").read_text(encoding="utf-8")
+    assert main(["predict", str(model), image, "--device", "cpu"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith(f"{image}\t")
+    # CUDA asked for on this machine: a run-time failure that says why, for each command.
+    compare = ["compare", str(tiny), "--model", str(model), "--out", str(tmp_path / "c")]
+    for args in (evaluate, ["predict", str(model), image], compare):
+        assert main([*args, "--device", "cuda"]) == 1, args[0]
+        assert "error: --device cuda: " in capsys.readouterr().err  # (torch or onnxruntime)
+    assert main(["train", str(tiny), "--out", str(model), "--device", "cuda:x"]) == 2

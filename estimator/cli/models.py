@@ -151,6 +151,7 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
     e.add_argument("--fuse-markers", action="store_true",
                    help="score the model's poses fused with the analytic marker method's "
                    "where they agree, as serve --fuse-markers answers")  # fmt: skip
+    e.add_argument("--device", type=device_spec, default="auto", help=DEVICE_HELP)
     e.set_defaults(func=_evaluate)
 
     p = sub.add_parser(
@@ -172,6 +173,7 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
     p.add_argument("--json", action="store_true",
                    help="one JSON object per line: image, x, y, theta (rad), markers, "
                    "ambiguous; or image and error")  # fmt: skip
+    p.add_argument("--device", type=device_spec, default="auto", help=DEVICE_HELP)
     p.set_defaults(func=_predict)
 
     x = sub.add_parser(
@@ -220,6 +222,7 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
     c.add_argument("--fuse-markers", action="store_true",
                    help="also score each --model fused with the analytic marker method, as "
                    "serve --fuse-markers answers")  # fmt: skip
+    c.add_argument("--device", type=device_spec, default="auto", help=DEVICE_HELP)
     c.set_defaults(func=_compare, route_driver=route_driver)
 
 
@@ -296,6 +299,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     evals, content = evaluate(
         args.model, args.datasets, args.out, keep_ambiguous=args.keep_ambiguous,
         progress=not args.quiet, part=args.part, fuse_markers=args.fuse_markers,
+        device=args.device,
     )  # fmt: skip
     print(json.dumps(content, indent=1) if args.json else evaluation_text(evals, content))
     return 0
@@ -308,7 +312,7 @@ def _predict(args: argparse.Namespace) -> int:
     from estimator.data.images import load_image
     from estimator.model.inference import PoseEstimator
 
-    estimator = PoseEstimator.load(args.model)
+    estimator = PoseEstimator.load(args.model, device=args.device)
     if not args.json:
         print("image\tx_m\ty_m\ttheta_deg\tmarkers\tambiguous")
     failed = 0
@@ -347,7 +351,7 @@ def _compare(args: argparse.Namespace) -> int:
     compare(args.dataset, args.heldout, args.model, args.out, repeats=args.repeats,
             seed=args.seed, trees=args.trees, route=args.route, route_driver=args.route_driver,
             robust_images=args.robust_images, fuse_markers=args.fuse_markers,
-            progress=not args.quiet)  # fmt: skip
+            progress=not args.quiet, device=args.device)  # fmt: skip
     text = (args.out / "comparison.md").read_text(encoding="utf-8")
     print(text.split("\n## ")[0].rstrip())
     print(f"\nwrote {args.out}/comparison.md, comparison.json, robustness.png")
