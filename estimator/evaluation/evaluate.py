@@ -18,7 +18,7 @@ import torch
 import estimator.evaluation.report as report
 from estimator.data.dataset import DATASET_JSON, MANIFEST, Dataset, DatasetError, open_dataset
 from estimator.data.sampling import spec_of
-from estimator.device import autocast, mixed_precision, resolve_device
+from estimator.device import resolve_device
 from estimator.estimate import TrainedOn
 from estimator.files import file_sha256
 from estimator.markers.baselines import analytic, is_baseline, load_estimator, observe
@@ -75,7 +75,8 @@ def evaluate_dataset(
     `scored_files`. `fuse_markers`: the poses the model fused with the analytic marker method
     of the dataset's scene would give, as `estimator.markers.fusion.FusedEstimator` serves them.
     `device`: where the network runs (None: where `loaded`'s model is; else it is moved
-    there), the trunk in `mixed_precision`'s dtype (float16 on CUDA), the heads in float32."""
+    there), the trunk in `mixed_precision`'s dtype (float16 on CUDA; `trunk_features`), the
+    heads in float32."""
     if fuse_markers:  # before any work: a model fusion has no weights for is refused
         from estimator.markers.fusion import fusion_weights
 
@@ -95,9 +96,8 @@ def evaluate_dataset(
     key = trunk_key(loaded)
     feats = _from_training_cache(loaded, ds, files, key) if held_out else None
     if feats is None:
-        trunk = _OnDevice(model.trunk, on, mixed_precision(on))
-        feats = trunk_features(ds, files, trunk, key, progress=progress)
-    pred = predict_features(_OnDevice(model.heads, on), feats, progress=progress)
+        feats = trunk_features(ds, files, model.trunk, key, progress=progress, device=on)
+    pred = predict_features(model.heads, feats, progress=progress)
     fused = None
     if fuse_markers:
         pred, taken = _fused(loaded, ds, files, pred, weights, progress)
@@ -105,32 +105,6 @@ def evaluate_dataset(
     metrics = pose_metrics(true, pred)
     return Evaluation(ds.folder.name, ds, files, held_out and part == "test", true, pred, metrics,
                       part if held_out else None, fused)  # fmt: skip
-
-
-class _OnDevice(torch.nn.Module):
-    """`module` (on `device`) for callers that hand it CPU tensors: its tensor arguments
-    copied onto the device, it runs under `autocast(device, dtype)`, and its output comes back
-    on the CPU as float32. On the CPU in float32 it is `module` itself."""
-
-    def __init__(
-        self, module: torch.nn.Module, device: torch.device, dtype: torch.dtype | None = None
-    ) -> None:
-        super().__init__()
-        self.module, self.device, self.dtype = module, device, dtype
-
-    def forward(self, *args):
-        with autocast(self.device, self.dtype):
-            out = self.module(*(_onto(a, self.device) for a in args))
-        return out.float().cpu()
-
-
-def _onto(value, device: torch.device):
-    """`value` with its tensors (alone or in a tuple) copied onto `device`."""
-    if isinstance(value, torch.Tensor):
-        return value.to(device, non_blocking=True)
-    if isinstance(value, tuple):
-        return tuple(_onto(v, device) for v in value)
-    return value
 
 
 def _fused(
