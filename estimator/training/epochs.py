@@ -286,14 +286,14 @@ def schedule(
 
 def device_pool(pool: torch.Tensor, device: torch.device, share: float = 0.5) -> torch.Tensor:
     """`pool` where the epochs read it from: on a CUDA `device` whole when it takes less than
-    `share` of the memory free there (no copy per batch), else in pinned host memory (each
-    batch copied without blocking); as it is on the CPU."""
+    `share` of the memory free there (no copy per batch); else where it is, each batch then
+    gathered into pinned memory and copied without blocking (`_rows`)."""
     if device.type != "cuda":
         return pool
     free, _ = torch.cuda.mem_get_info(device)
     if pool.numel() * pool.element_size() < share * free:
         return pool.to(device)
-    return pool.pin_memory()
+    return pool
 
 
 class _Trained(torch.nn.Module):
