@@ -53,7 +53,8 @@ def final_model(result: TrainResult) -> PoseModel:
         )  # fmt: skip
         shared.heads.load_state_dict(heads.heads.state_dict())
         heads = shared
-    return PoseModel(result.config.backbone, result.trunk, heads).eval()
+    # On the CPU, so that the model directory loads on any device.
+    return PoseModel(result.config.backbone, result.trunk, heads).cpu().eval()
 
 
 def save_training(result: TrainResult, out: str | Path, *, progress: bool = True) -> Path:

@@ -72,7 +72,7 @@ def warm_heads(
     this run's head is wider (`heads.widens`), the heads grow, computing what they did; when
     it adds skip, the tail reaches back to the stride-16 map the same way and the heads gain
     its columns at zero (`heads.with_skip`)."""
-    loaded = load_model(config.init)
+    loaded = load_model(config.init, device="cpu")  # where training keeps its heads between fits
     theirs = loaded.info.trunk_key
     k = int(theirs.get("tail_blocks", -1)) if isinstance(theirs, dict) else -1
     if k < 0 or k > config.cut_blocks or theirs != replace(key, tail_blocks=k).to_dict():
