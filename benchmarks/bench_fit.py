@@ -96,7 +96,7 @@ def main() -> None:
                          mine, theirs, strict=True)))]  # fmt: skip
         print(f"| {budget} | {duration_text(result['elapsed_s'])} "
               f"| {stages['renders']['images']:,} "
-              f"| {stages['ft1']['epochs']} + {stages['ft2']['epochs']} "
+              f"| {' + '.join(str(s['epochs']) for s in stages.values() if s['kind'] == 'train')} "
               f"| {mine[0]:.1f} / {mine[1]:.1f}, {mine[2]:.2f} | {paper} | {cells[0]} "
               f"| {cells[1]} |")  # fmt: skip
 

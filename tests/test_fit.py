@@ -30,8 +30,7 @@ def test_plan_fills_the_budget_and_grows_with_it():
         assert abs(plan.seconds - plan.budget_s) < 0.02 * plan.budget_s  # it fills the budget
         assert not plan.too_small
         names = [s.name for s in plan.stages]
-        assert names == ["renders", "offgrid", "ft1", "ft2", "evaluate"]
-        assert plan.stage("ft2").init == "ft1" and plan.stage("ft2").blocks == 2
+        assert names == ["renders", "offgrid", "ft1", "evaluate"]  # one stage until the cap
         assert plan.stage("renders").seed != plan.stage("offgrid").seed  # off-grid: unseen poses
     images = [p.stage("renders").images for p in plans]
     assert images[0] < images[1] < images[2]
@@ -39,11 +38,19 @@ def test_plan_fills_the_budget_and_grows_with_it():
     assert "ft1" in plan_text(plans[0]) and "1 h 30 min" in plan_text(plans[2])
 
 
-def test_plan_beyond_the_image_cap_trains_longer_and_a_tiny_budget_says_so():
-    big = make_plan(12 * 3600, CAL)
-    assert big.stage("renders").images == MAX_IMAGES
-    assert _total_epochs(big) > _total_epochs(make_plan(3600, CAL))
-    tiny = make_plan(60, CAL)  # less than the calibration itself
+def test_plan_beyond_the_image_cap_trains_longer_then_a_second_block():
+    longer, longest = make_plan(4 * 3600, CAL), make_plan(12 * 3600, CAL)
+    for plan in (longer, longest):
+        assert plan.stage("renders").images == MAX_IMAGES
+        assert abs(plan.seconds - plan.budget_s) < 0.05 * plan.budget_s
+    assert _total_epochs(longer) > _total_epochs(make_plan(3600, CAL))
+    second = longest.stage("ft2")  # a warm start from the first stage, one more block
+    assert second.init == "ft1" and second.blocks == 2 and second.lr < longest.stage("ft1").lr
+    assert [s.name for s in longest.stages][-1] == "evaluate"
+
+
+def test_a_tiny_budget_gets_the_smallest_plan_and_says_so():
+    tiny = make_plan(60, CAL)  # about the calibration's own time
     assert tiny.too_small and "too small" in plan_text(tiny)
     assert tiny.stage("renders").images >= 100 and tiny.stage("ft1").epochs >= 2
 
@@ -110,7 +117,9 @@ def _train_log_epochs(path: Path) -> list[int]:
 def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Path):
     out, data = tmp_path / "model", tmp_path / "model-data"
     stages = data / "stages"
-    proc = subprocess.Popen(_fit(out), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = tmp_path / "first-run.log"
+    with log.open("wb") as sink:
+        proc = subprocess.Popen(_fit(out), stdout=subprocess.DEVNULL, stderr=sink)
     killed_in = None
     deadline = time.monotonic() + 300
     while proc.poll() is None and time.monotonic() < deadline:
@@ -121,7 +130,7 @@ def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Pa
             break
         time.sleep(0.02)
     proc.wait(timeout=60)
-    assert killed_in is not None, proc.stderr.read().decode()
+    assert killed_in is not None, log.read_text()
     record = json.loads((data / FIT_JSON).read_text())
     assert "renders" in record["done"] and killed_in not in record["done"]
 
@@ -134,7 +143,8 @@ def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Pa
     plan = {s["name"]: s for s in record["plan"]["stages"]}
     killed = by_name[killed_in]
     assert not killed["kept"] and killed["resumed_at"] >= 1  # its checkpoint's epochs kept
-    for name in ("ft1", "ft2"):  # every planned epoch ran once, none twice
+    trained = [s["name"] for s in record["plan"]["stages"] if s["kind"] == "train"]
+    for name in trained:  # every planned epoch ran once, none twice
         epochs = _train_log_epochs(stages / name / "train_log.csv")
         assert epochs == list(range(1, plan[name]["epochs"] + 1))
         assert not (stages / name / "checkpoint.pt").exists()
@@ -147,13 +157,12 @@ def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Pa
 
     estimator = PoseEstimator.load(out, runtime="torch", device="cpu")
     row = open_dataset(data / "offgrid").training_rows()[0]
-    pose = estimator.predict(load_image(data / "offgrid" / row.file)).pose
-    assert abs(pose[0] - row.x) < 0.5 and abs(pose[1] - row.y) < 0.5
+    estimate = estimator.predict(load_image(data / "offgrid" / row.file))
+    assert abs(estimate.x - row.x) < 0.5 and abs(estimate.y - row.y) < 0.5
     report = (out / "report.md").read_text(encoding="utf-8")
     assert "Off the grid" in report and (out / "training.png").is_file()
-    assert _train_log_epochs(out / "train_log.csv") == list(
-        range(1, plan["ft1"]["epochs"] + plan["ft2"]["epochs"] + 1)
-    )
+    total = sum(plan[name]["epochs"] for name in trained)
+    assert _train_log_epochs(out / "train_log.csv") == list(range(1, total + 1))
 
     changed = subprocess.run(_fit(out, "--seed", "5"), capture_output=True, text=True,
                              timeout=120)  # fmt: skip

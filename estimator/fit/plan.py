@@ -1,22 +1,24 @@
 """A fit's plan: the renders, the training stages and the evaluation, sized to a budget.
 
 The curriculum is the shipped model's recipe (docs/estimator.md, "The model shipped with
-the bundled scene") made shorter where its measurements allow:
+the bundled scene") made shorter where its measurements say so (docs/benchmarks.md):
 
 - renders of random poses over the field, the robot at rest, from the start: the recipe's
   grids (3 cm, then 2 cm) only led up to its last stage on random poses, and the off-grid
-  test is random poses (docs/benchmarks.md, "80 000 random poses");
-- a first stage fine-tuning EfficientNet-Lite0's last block with the heads (what closed most
-  of the gap to the paper: docs/benchmarks.md, "the whole field with more training and
-  fine-tuning"), then a warm start that fine-tunes the block in front of it too at a lower
-  rate (the recipe's stage 5, its largest single gain);
-- each stage with a cosine learning rate over a fixed number of epochs, instead of the
-  recipe's plateau steps, which need epochs the budget cannot be sure to have;
+  test is random poses ("80 000 random poses");
+- one stage fine-tuning EfficientNet-Lite0's last block with the heads, what closed most of
+  the gap to the paper ("the whole field with more training and fine-tuning"), on a cosine
+  learning rate over a fixed number of epochs instead of the recipe's plateau steps and
+  warm restarts, which need epochs a budget cannot be sure to have;
+- a second block in front of it (a warm start, the recipe's stage 5) only once the renders
+  reach `MAX_IMAGES`: it gained 0–4 % over more epochs of one block, for a second feature
+  cache and 1.7× the epoch ("Fine-tuning a second block"), so data and epochs buy more
+  until then;
 - off-grid random poses (another seed) that no stage sees, for the metrics.
 
-The budget decides how many images and epochs: the epochs keep the ratio of `EPOCHS`, as
-many images are rendered as the time left allows, within `MIN_IMAGES` … `MAX_IMAGES`; past
-those bounds the epochs grow or shrink instead.
+The budget decides how many images and epochs: `EPOCHS` epochs on as many images as the
+time allows, within `MIN_IMAGES` … `MAX_IMAGES`; past those bounds the epochs shrink (down
+to `MIN_EPOCHS`, then the images do) or grow (up to `MAX_EPOCHS`, then the second stage).
 """
 
 from __future__ import annotations
@@ -28,10 +30,12 @@ from dataclasses import dataclass
 from estimator.fit.calibrate import Calibration
 from scenes.cliargs import duration_text
 
-# Epochs of the two training stages at the reference sizes (first the last block alone,
-# then the last two), and their learning rates: the recipe's 1e-3 for a fresh head, 2e-4
-# for its warm start with a second block (docs/estimator.md).
-EPOCHS = (12, 6)
+# The first stage's epochs at the reference sizes, and their bounds; the rates: the recipe's
+# 1e-3 for a fresh head, 2e-4 for its warm start with a second block (docs/estimator.md).
+EPOCHS = 24
+MIN_EPOCHS = 4
+MAX_EPOCHS = 40
+SECOND_MIN_EPOCHS = 2  # a second stage shorter than this is left out
 RATES = (1e-3, 2e-4)
 BLOCKS = (1, 2)
 # Batches: 64 on the CPU (every figure in docs/benchmarks.md); 256 on a GPU, which 64
@@ -120,47 +124,53 @@ def make_plan(budget_s: float, cal: Calibration, seed: int = 0) -> FitPlan:
     gpu = cal.device.startswith("cuda")
     batch = GPU_BATCH if gpu else CPU_BATCH
     scale = math.sqrt(batch / CPU_BATCH)
-    f = {k: cal.features_s[k] for k in BLOCKS}
-    e = {k: cal.epoch_s[k] for k in BLOCKS}
-    # Seconds per rendered training image, apart from its epochs; per epoch "unit" (one
-    # epoch of each stage, in EPOCHS' ratio); per off-grid image.
-    fixed_per = cal.render_s + USABLE * (f[1] + f[2])
-    epoch_unit = USABLE * (EPOCHS[0] * e[1] + EPOCHS[1] * e[2])
-    offgrid_per = cal.render_s + USABLE * f[BLOCKS[-1]]
+    f, e = cal.features_s, cal.epoch_s
+    # Seconds per rendered training image apart from its epochs, per epoch of the first
+    # stage, and per off-grid image (rendered, then its features for the last model).
+    fixed_per = cal.render_s + USABLE * f[1]
+    epoch_per = USABLE * e[1]
+    offgrid_per = cal.render_s + USABLE * f[1]
     available = budget_s - cal.seconds - FIXED_S
 
     def offgrid(n: int) -> int:
         return int(min(max(round(n * OFFGRID_SHARE), OFFGRID_RANGE[0]), OFFGRID_RANGE[1]))
 
-    def images_for(k: float) -> int:  # images that fill the budget at k times EPOCHS
-        per = fixed_per + k * epoch_unit + OFFGRID_SHARE * offgrid_per
+    def images_for(epochs: float) -> int:  # images that fill the budget at `epochs`
+        per = fixed_per + epochs * epoch_per + OFFGRID_SHARE * offgrid_per
         return int(max(available, 0) / per)
 
-    k = 1.0
-    n = images_for(k)
+    def epochs_for(n: int) -> float:  # epochs that fill the budget with `n` images
+        return (available - n * fixed_per - offgrid(n) * offgrid_per) / (n * epoch_per)
+
+    n, epochs, second = images_for(EPOCHS), float(EPOCHS), 0
     if n > MAX_IMAGES:
         n = MAX_IMAGES
-        k = (available - n * fixed_per - offgrid(n) * offgrid_per) / (n * epoch_unit)
+        epochs = min(epochs_for(n), MAX_EPOCHS)
+        left = (epochs_for(n) - epochs) * n * epoch_per - USABLE * n * f[2]
+        second = int(left / (USABLE * n * e[2])) if left > 0 else 0
+        second = second if second >= SECOND_MIN_EPOCHS else 0
     elif n < MIN_IMAGES:
         n = MIN_IMAGES
-        k = (available - n * fixed_per - offgrid(n) * offgrid_per) / (n * epoch_unit)
-        if k * EPOCHS[0] < 2:  # too few epochs to learn: fewer images instead
-            k = 2 / EPOCHS[0]
-            n = max(images_for(k), FLOOR_IMAGES)
-    epochs = [max(round(k * EPOCHS[0]), 2), max(round(k * EPOCHS[1]), 1)]
+        epochs = epochs_for(n)
+        if epochs < MIN_EPOCHS:  # too few epochs to learn: fewer images instead
+            epochs = MIN_EPOCHS
+            n = max(images_for(epochs), FLOOR_IMAGES)
+    first = max(round(epochs), 2)
     m = offgrid(n)
     usable = USABLE * n
-    stages = (
+    last = 2 if second else 1
+    stages = [
         Stage("renders", "collect", n * cal.render_s, images=n, seed=seed),
         Stage("offgrid", "collect", m * cal.render_s, images=m, seed=seed + OFFGRID_SEED),
-        Stage("ft1", "train", usable * (f[1] + epochs[0] * e[1]), blocks=1, epochs=epochs[0],
+        Stage("ft1", "train", usable * (f[1] + first * e[1]), blocks=1, epochs=first,
               lr=RATES[0] * scale),
-        Stage("ft2", "train", usable * (f[2] + epochs[1] * e[2]), blocks=2, epochs=epochs[1],
-              lr=RATES[1] * scale, init="ft1"),
-        Stage("evaluate", "evaluate", USABLE * m * f[BLOCKS[-1]]),
-    )  # fmt: skip
+    ]  # fmt: skip
+    if second:
+        stages.append(Stage("ft2", "train", usable * (f[2] + second * e[2]), blocks=2,
+                            epochs=second, lr=RATES[1] * scale, init="ft1"))  # fmt: skip
+    stages.append(Stage("evaluate", "evaluate", USABLE * m * f[last]))
     total = cal.seconds + FIXED_S + sum(s.seconds for s in stages)
-    return FitPlan(budget_s, stages, batch, cal, total)
+    return FitPlan(budget_s, tuple(stages), batch, cal, total)
 
 
 def plan_text(plan: FitPlan) -> str:

@@ -8,13 +8,14 @@ continues where the fit stopped.
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from estimator.fit.plan import SPLIT, FitPlan, Stage, make_plan, plan_text
+from estimator.fit.plan import FIXED_S, SPLIT, FitPlan, Stage, make_plan, plan_text
 from estimator.fit.state import FIT_JSON, FitError, FitOptions, FitState, resume_or_start
 from scenes.cliargs import duration_text
 
@@ -84,6 +85,10 @@ def run_fit(request: FitRequest) -> FitResult:
     from estimator.fit.calibrate import calibrate
 
     log = request.log
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        raise RuntimeError("fit runs in one process (its renders would be made once per rank): "
+                           "to spread a fit over a cluster, render with collect --shard and "
+                           "train under torchrun (docs/estimator.md)")  # fmt: skip
     scene = scenes.load(request.scene, markers=False)
     if scene.camera is None:
         raise DatasetError(f"{request.scene}: the scene has no robot camera to fit a model to")
@@ -113,7 +118,9 @@ def run_fit(request: FitRequest) -> FitResult:
                 log(f"[{i}/{len(plan.stages)}] {stage.name}: done, kept")
                 stages.append({"name": stage.name, "kept": True})
                 continue
-            left = sum(s.seconds for s in plan.stages[i - 1 :] if s.name not in state.done)
+            left = FIXED_S + sum(
+                s.seconds for s in plan.stages[i - 1 :] if s.name not in state.done
+            )
             log(f"[{i}/{len(plan.stages)}] {stage.describe()}: about "
                 f"{duration_text(stage.seconds)} (fit {duration_text(state.elapsed)} in, "
                 f"about {duration_text(left)} left)")  # fmt: skip

@@ -84,6 +84,7 @@ class TrainResult:
     repetitions: list[Repetition]
     interrupted: bool = False  # Ctrl-C stopped it: fewer repetitions or epochs than asked for
     curves: list[dict] = field(default_factory=list)  # every epoch's row (`curves.TrainLog`)
+    resumed_epochs: int = 0  # epochs (of all repetitions) taken from the checkpoint, not run
 
 
 def train(
@@ -229,7 +230,8 @@ def train(
                 f"far, and {len(reps)} of {config.repeats} repetitions")  # fmt: skip
             break
         records.append({"heads": _cpu(heads.state_dict()), "fits": [fit_record(f) for f in fits]})
-    return TrainResult(config, ds, files, poses, trunk, key, reps, stopped, epochs.rows)
+    resumed = len(saved["curves"]) if saved is not None else 0
+    return TrainResult(config, ds, files, poses, trunk, key, reps, stopped, epochs.rows, resumed)
 
 
 def _save(
