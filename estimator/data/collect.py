@@ -166,6 +166,10 @@ def run_collection(
 
 # Renders timed for an estimate of a collection's time, after one that warms the renderer.
 _TIMED_RENDERS = 5
+# What several workers get of one's rate each (they share the memory bus, the main process
+# writes the manifest): measured on the 2-core machine, 2 workers over the whole field made
+# 127 images/s where one worker's timed rate, doubled, said 180.
+_SHARED = 0.7
 
 
 def estimate_seconds(plan: CollectPlan, workers: int | None = None) -> float:
@@ -189,7 +193,8 @@ def estimate_seconds(plan: CollectPlan, workers: int | None = None) -> float:
         finally:
             _close_state()
     running = min(worker_count(workers, plan.todo), usable_cpus())
-    return (ready - begin) + per_image * plan.todo / running
+    scaling = running * (_SHARED if running > 1 else 1.0)
+    return (ready - begin) + per_image * plan.todo / scaling
 
 
 def _collect(plan: CollectPlan, workers: int | None, progress: bool, start: float) -> CollectResult:

@@ -109,6 +109,7 @@ def _render_seconds(
     from estimator.data.collect import estimate_seconds, plan_collection
     from estimator.data.freespace import free_space
     from estimator.data.sampling import make_spec
+    from scenes._quiet import quiet_output
 
     probe = 10_000  # poses the estimate extrapolates to: its start-up then weighs little
     loaded = scenes.load(scene, markers=False)
@@ -117,7 +118,8 @@ def _render_seconds(
     with tempfile.TemporaryDirectory() as tmp:
         plan = plan_collection(scene, Path(tmp) / "probe", spec, renderer=renderer)
         try:
-            seconds = estimate_seconds(plan, running)
+            with quiet_output():  # the EGL plugin names its device on stderr
+                seconds = estimate_seconds(plan, running)
         except (RuntimeError, ValueError, OSError):
             return None  # e.g. the EGL plugin is not there or finds no display device
     return seconds / probe
