@@ -82,16 +82,10 @@ class PoseService:
         warns when a CNN was trained on another scene. runtime, threads and device: as
         `PoseEstimator.load` (a marker baseline runs on the CPU). fuse_markers: average a
         CNN's pose with the scene's markers' where they agree (`estimator.markers.fusion`)."""
-        from estimator.markers.baselines import is_baseline, load_estimator
+        from estimator.markers.baselines import load_estimator
 
         loaded = scenes.load(scene if scene is not None else scenes.BUNDLED_SCENE)
-        if is_baseline(model):
-            estimator = load_estimator(model, loaded)
-        else:
-            from estimator.model.inference import PoseEstimator
-
-            estimator = PoseEstimator.load(model, loaded.content_hash, runtime, threads,
-                                           device=device)  # fmt: skip
+        estimator = load_estimator(model, loaded, runtime, threads, device=device)
         if fuse_markers:
             from estimator.markers.fusion import with_markers
 

@@ -93,13 +93,7 @@ def _sim(args: argparse.Namespace) -> int:
             raise UsageError(f"no model is shipped for {scene.folder}: pass --model MODEL_DIR "
                              "(a trained model directory), or --model analytic to localize by "
                              "the scene's markers")  # fmt: skip
-        if is_baseline(args.model):
-            estimator = load_estimator(args.model, scene)
-        else:
-            from estimator.model.inference import PoseEstimator
-
-            estimator = PoseEstimator.load(args.model, scene.content_hash, runtime="onnx",
-                                           device=args.device)  # fmt: skip
+        estimator = load_estimator(args.model, scene, runtime="onnx", device=args.device)
         if args.fuse_markers:
             from estimator.markers.fusion import with_markers
 

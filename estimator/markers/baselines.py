@@ -306,11 +306,15 @@ def is_baseline(spec: str | Path) -> bool:
 
 
 def load_estimator(
-    spec: str | Path, scene: Scene | None = None, runtime: str = "torch", threads: int | None = None
+    spec: str | Path,
+    scene: Scene | None = None,
+    runtime: str = "torch",
+    threads: int | None = None,
+    device: str = "auto",
 ) -> Estimator:
     """Any pose estimator by name: ``analytic`` (the scene's, default the bundled one), a
-    baseline directory, or a CNN model directory (`PoseEstimator.load`, warning when it was
-    trained on another scene than `scene`)."""
+    baseline directory, or a CNN model directory (`PoseEstimator.load` on `device`, warning
+    when it was trained on another scene than `scene`). A marker baseline runs on the CPU."""
     if str(spec) == "analytic":
         import scenes
 
@@ -319,4 +323,5 @@ def load_estimator(
         return load_baseline(spec)
     from estimator.model.inference import PoseEstimator
 
-    return PoseEstimator.load(spec, None if scene is None else scene.content_hash, runtime, threads)
+    scene_hash = None if scene is None else scene.content_hash
+    return PoseEstimator.load(spec, scene_hash, runtime, threads, device=device)
