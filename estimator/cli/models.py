@@ -27,11 +27,6 @@ if TYPE_CHECKING:
     from estimator.evaluation.compare import RouteDriver
 
 
-# The schedules of estimator.training.config.SCHEDULES, spelled here so that --help does not
-# import torch.
-SCHEDULES = ("plateau", "cosine")
-
-
 def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | None) -> None:
     """Register the model commands on the main parser's subcommands; `route_driver` as for
     `estimator.cli.add_commands`."""
@@ -108,7 +103,7 @@ def add_commands(sub: argparse._SubParsersAction, route_driver: RouteDriver | No
                    help="default: the preset's (32 paper, 64 default)")  # fmt: skip
     t.add_argument("--lr", type=positive_float,
                    help="initial learning rate (default: the preset's)")  # fmt: skip
-    t.add_argument("--schedule", choices=SCHEDULES,
+    t.add_argument("--schedule", choices=options.SCHEDULES,
                    help="learning-rate schedule: plateau (× 0.8 after 3 epochs without a "
                    "better validation MAE) or cosine (from --lr down to 1e-8 along --epochs, "
                    "once per epoch) (default plateau)")  # fmt: skip

@@ -10,9 +10,7 @@ from estimator.model.backbones import build_backbone
 from estimator.model.heads import HeadSpec, TargetCoding, head_spec_from_dict
 from estimator.model.lite0 import packaged_lite0_path
 from estimator.model.network import SKIP_TAIL_BLOCKS
-from estimator.options import LOSSES, TARGETS
-
-SCHEDULES = ("plateau", "cosine")
+from estimator.options import LOSSES, SCHEDULES, TARGETS
 
 
 @dataclass(frozen=True)
