@@ -15,7 +15,7 @@ PACKAGES = {"scenes": 0, "estimator": 1, "bridge": 2, "sim": 3, "pascal": 4, "si
 # The estimator's parts in the order a pose goes through them; its root modules (the estimate,
 # the metrics, the option names) and the pose filter serve every part.
 ESTIMATOR_PARTS = {"": 0, "tracking": 0, "data": 1, "model": 2, "markers": 3, "training": 4,
-                   "evaluation": 5, "cli": 6, "__init__": 6}  # fmt: skip
+                   "evaluation": 5, "fit": 6, "cli": 7, "__init__": 7}  # fmt: skip
 
 MAX_LINES = 520  # about 500: a module longer than that does several jobs
 
