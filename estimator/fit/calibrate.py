@@ -12,7 +12,7 @@ import dataclasses
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -25,6 +25,7 @@ from estimator.data.sampling import SamplingSpec
 # before the trunk (cv2), a few milliseconds at most; timed too, on a synthetic image.
 _WARM = 1  # untimed first passes: allocations, kernel choices
 _TIMED = 3
+_EPOCH_BATCHES = 4  # batches in each timed epoch
 
 
 @dataclass(frozen=True)
@@ -128,15 +129,17 @@ def _render_seconds(
 def _network_seconds(blocks: int, device, batch_size: int) -> tuple[float, float]:
     """(features, epoch) seconds per image with `blocks` fine-tuned blocks on `device`: the
     trunk on a batch of images of the stored size (decode and preprocessing included), and
-    a training step of the tail and heads on its batch of cached features, plus the
-    validation pass an epoch makes (a tenth of the images, forward only)."""
+    an epoch of training on cached features, per image of the dataset (a fit trains on 90 %
+    of them and validates on 5 %)."""
     import torch
 
     from estimator.device import autocast, mixed_precision
+    from estimator.fit.plan import SPLIT
     from estimator.model.backbones import build_backbone, preprocess
     from estimator.model.features import BATCH as FEATURE_BATCH
     from estimator.model.network import Trunk, frozen
     from estimator.training.config import resolve_config, weights_path
+    from estimator.training.epochs import fit
     from estimator.training.train import _fresh_heads
 
     config = resolve_config("default", tail_blocks=blocks, batch_size=batch_size)
@@ -156,33 +159,22 @@ def _network_seconds(blocks: int, device, batch_size: int) -> tuple[float, float
         return out
 
     feats_s = _per_item(features, FEATURE_BATCH)
-    feats = torch.cat([features() for _ in range(-(-batch_size // FEATURE_BATCH))])[:batch_size]
-    feats = feats.clone()  # out of inference mode, for autograd
-    xy = rng.uniform(-1, 1, (batch_size, 2))
-    heads = _fresh_heads(config, backbone, tuple(feats.shape[1:]), xy).to(device)
-    opt = torch.optim.Adam([p for p in heads.parameters() if p.requires_grad], lr=1e-4)
-    heads.train()
-    heads.tail.eval()  # as training runs it: the fine-tuned blocks keep their statistics
-
-    def step() -> None:
-        with autocast(device, dtype):
-            out = heads.raw(feats, None, None)
-            loss = sum(v.float().pow(2).mean() for v in out.values())
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        _sync(device)
-
-    def forward() -> None:
-        with torch.inference_mode(), autocast(device, dtype):
-            heads.raw(feats, None, None)
-        _sync(device)
-
-    train_s = _per_item(step, batch_size)
-    heads.eval()
-    val_s = _per_item(forward, batch_size)
-    split_train, split_val = config.split[0], config.split[1]
-    return feats_s, split_train * train_s + split_val * val_s
+    batch = torch.cat([features() for _ in range(-(-batch_size // FEATURE_BATCH))])[:batch_size]
+    # One real epoch loop (`epochs.fit`: batches gathered from a float16 pool, forward,
+    # backward, step, then the validation pass) over _EPOCH_BATCHES batches of rows split as
+    # a fit splits its images; timed from the second epoch, after the first has warmed up.
+    rows = _EPOCH_BATCHES * batch_size
+    pool = batch.half().repeat(_EPOCH_BATCHES, 1, 1, 1)
+    poses = np.column_stack([rng.uniform(-1, 1, (rows, 2)), rng.uniform(-np.pi, np.pi, rows)])
+    train_idx = np.arange(int(rows * SPLIT[0]))
+    val_idx = np.arange(len(train_idx), len(train_idx) + int(rows * SPLIT[1]))
+    config = replace(config, schedule="cosine", max_epochs=3, early_stop=3)
+    heads = _fresh_heads(config, backbone, tuple(batch.shape[1:]), poses[train_idx, :2])
+    ends: list[float] = []
+    fit(heads, config.targets, pool, poses, train_idx, val_idx, config, progress=False,
+        on_epoch=lambda _: ends.append(time.perf_counter()), device=device)  # fmt: skip
+    epoch_s = float(np.median(np.diff(ends))) / rows
+    return feats_s, epoch_s
 
 
 def _per_item(run: Callable[[], object], items: int) -> float:

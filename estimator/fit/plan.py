@@ -59,6 +59,10 @@ OFFGRID_SEED = 1_000_003  # added to --seed: never the training draws' seed
 # What the estimates leave out: starting up, writing two model directories (each with an
 # inference timing), the reports.
 FIXED_S = 45.0
+# A fit's epochs over its whole pool ran 1.13× the calibration's probe epoch (gathers from a
+# pool of 400 MB instead of 4, a checkpoint written after each): measured with 24 600
+# images, 76.9 s an epoch against 2.76 ms an image in the probe (docs/benchmarks.md, "fit").
+EPOCH_MARGIN = 1.15
 SPLIT = (0.9, 0.05, 0.05)  # more of the renders train; the off-grid set is the real test
 
 
@@ -124,7 +128,8 @@ def make_plan(budget_s: float, cal: Calibration, seed: int = 0) -> FitPlan:
     gpu = cal.device.startswith("cuda")
     batch = GPU_BATCH if gpu else CPU_BATCH
     scale = math.sqrt(batch / CPU_BATCH)
-    f, e = cal.features_s, cal.epoch_s
+    f = cal.features_s
+    e = {k: v * EPOCH_MARGIN for k, v in cal.epoch_s.items()}
     # Seconds per rendered training image apart from its epochs, per epoch of the first
     # stage, and per off-grid image (rendered, then its features for the last model).
     fixed_per = cal.render_s + USABLE * f[1]
