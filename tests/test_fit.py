@@ -167,3 +167,11 @@ def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Pa
     changed = subprocess.run(_fit(out, "--seed", "5"), capture_output=True, text=True,
                              timeout=120)  # fmt: skip
     assert changed.returncode == 1 and "--seed: 0 then, 5 now" in changed.stderr
+
+
+def test_the_record_counts_the_wall_time_while_a_stage_runs(tmp_path: Path):
+    state, _ = resume_or_start(tmp_path / "data", _options(), lambda: make_plan(3600, CAL))
+    with state.saved_every(0.05):
+        time.sleep(0.5)  # a stage's work; a kill now would keep what the record says
+        on_disk = json.loads((tmp_path / "data" / FIT_JSON).read_text())["elapsed_s"]
+    assert on_disk > 0.2

@@ -113,20 +113,8 @@ def run_fit(request: FitRequest) -> FitResult:
             f"far over {state.runs - 1} run{'s' * (state.runs > 2)}")  # fmt: skip
     stages = []
     try:
-        for i, stage in enumerate(plan.stages, 1):
-            if stage.name in state.done:
-                log(f"[{i}/{len(plan.stages)}] {stage.name}: done, kept")
-                stages.append({"name": stage.name, "kept": True})
-                continue
-            left = FIXED_S + sum(
-                s.seconds for s in plan.stages[i - 1 :] if s.name not in state.done
-            )
-            log(f"[{i}/{len(plan.stages)}] {stage.describe()}: about "
-                f"{duration_text(stage.seconds)} (fit {duration_text(state.elapsed)} in, "
-                f"about {duration_text(left)} left)")  # fmt: skip
-            facts = _run_stage(stage, request, state)
-            state.finish(stage.name, **facts)
-            stages.append({"name": stage.name, "kept": False, **facts})
+        with state.saved_every():
+            _run_stages(request, state, stages)
     except KeyboardInterrupt:
         state.save()
         raise FitInterrupted(
@@ -136,6 +124,23 @@ def run_fit(request: FitRequest) -> FitResult:
     offgrid = state.done["evaluate"]["offgrid"]
     _write_model(request, state, stages)
     return FitResult(request.out, offgrid, stages, state.elapsed, plan, resumed, state)
+
+
+def _run_stages(request: FitRequest, state: FitState, stages: list[dict]) -> None:
+    """Run the plan's stages not yet done, recording each in `state` and `stages`."""
+    log, plan = request.log, state.plan
+    for i, stage in enumerate(plan.stages, 1):
+        if stage.name in state.done:
+            log(f"[{i}/{len(plan.stages)}] {stage.name}: done, kept")
+            stages.append({"name": stage.name, "kept": True})
+            continue
+        left = FIXED_S + sum(s.seconds for s in plan.stages[i - 1 :] if s.name not in state.done)
+        log(f"[{i}/{len(plan.stages)}] {stage.describe()}: about "
+            f"{duration_text(stage.seconds)} (fit {duration_text(state.elapsed)} in, "
+            f"about {duration_text(left)} left)")  # fmt: skip
+        facts = _run_stage(stage, request, state)
+        state.finish(stage.name, **facts)
+        stages.append({"name": stage.name, "kept": False, **facts})
 
 
 def _check_out(out: Path, data: Path) -> None:

@@ -9,7 +9,10 @@ runs: a fit started on a laptop may go on where there is a GPU.
 
 from __future__ import annotations
 
+import contextlib
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,6 +81,7 @@ class FitState:
     elapsed_s: float = 0.0  # wall time of earlier runs, up to their last record
     runs: int = 0
     _since: float = field(default_factory=time.perf_counter, repr=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @property
     def elapsed(self) -> float:
@@ -90,14 +94,35 @@ class FitState:
         self.save()
 
     def save(self) -> None:
-        now = time.perf_counter()
-        self.elapsed_s += now - self._since
-        self._since = now
-        write_json(self.folder / FIT_JSON, {
-            "kind": KIND, "format": FORMAT, "options": self.options.to_dict(),
-            "plan": self.plan.to_dict(), "done": self.done,
-            "elapsed_s": round(self.elapsed_s, 3), "runs": self.runs,
-        })  # fmt: skip
+        """Write fit.json with the wall time so far."""
+        with self._lock:
+            now = time.perf_counter()
+            self.elapsed_s += now - self._since
+            self._since = now
+            write_json(self.folder / FIT_JSON, {
+                "kind": KIND, "format": FORMAT, "options": self.options.to_dict(),
+                "plan": self.plan.to_dict(), "done": dict(self.done),
+                "elapsed_s": round(self.elapsed_s, 3), "runs": self.runs,
+            })  # fmt: skip
+
+    @contextlib.contextmanager
+    def saved_every(self, seconds: float = 60.0) -> Iterator[None]:
+        """Save the record every `seconds` while the block runs, so that a killed run
+        loses at most that much of the wall time it counts."""
+        stop = threading.Event()
+
+        def loop() -> None:
+            while not stop.wait(seconds):
+                with contextlib.suppress(OSError):  # a full disk: the next save may work
+                    self.save()
+
+        saver = threading.Thread(target=loop, name="fit-record", daemon=True)
+        saver.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            saver.join()
 
 
 def read_state(folder: Path) -> dict | None:
