@@ -14,6 +14,7 @@ import pytest
 from estimator.fit.calibrate import Calibration
 from estimator.fit.plan import MAX_IMAGES, MIN_IMAGES, FitPlan, make_plan, plan_text
 from estimator.fit.state import FIT_JSON, FitError, FitOptions, resume_or_start
+from scenes.cliargs import UsageError
 
 # A machine like this one, roughly (seconds per image): what the plan's arithmetic needs.
 CAL = Calibration("cpu", 2, "tiny", {"tiny": 1 / 150, "egl": None}, 1 / 150,
@@ -89,7 +90,7 @@ def test_a_changed_option_is_refused_naming_it(tmp_path: Path):
     for change, flag in (({"budget_s": 7200.0}, "--budget"), ({"seed": 3}, "--seed"),
                          ({"region": (0, 0, 1, 1)}, "--region"),
                          ({"scene_hash": "def456"}, "SCENE")):  # fmt: skip
-        with pytest.raises(FitError, match=flag):
+        with pytest.raises(UsageError, match=flag):
             resume_or_start(tmp_path / "data", _options(**change), plan)
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
@@ -166,7 +167,7 @@ def test_fit_killed_mid_stage_continues_and_makes_an_ordinary_model(tmp_path: Pa
 
     changed = subprocess.run(_fit(out, "--seed", "5"), capture_output=True, text=True,
                              timeout=120)  # fmt: skip
-    assert changed.returncode == 1 and "--seed: 0 then, 5 now" in changed.stderr
+    assert changed.returncode == 2 and "--seed: 0 then, 5 now" in changed.stderr
 
 
 def test_the_record_counts_the_wall_time_while_a_stage_runs(tmp_path: Path):

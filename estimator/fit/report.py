@@ -58,8 +58,8 @@ def write_fit_report(request: FitRequest, state: FitState, out: Path) -> Path:
         + f" --budget {duration_text(plan.budget_s).replace(' ', '')} --seed {request.seed}`,"
         f" finished {datetime.date.today().isoformat()}: {duration_text(state.elapsed)} of wall"
         f" time (budget {duration_text(plan.budget_s)}) in {state.runs} run"
-        f"{'s' * (state.runs != 1)}, on {cal.device} with {cal.workers} render workers "
-        f"({cal.renderer}).",
+        f"{'s' * (state.runs != 1)}, on {cal.device} with {cal.workers} render "
+        f"worker{'s' * (cal.workers != 1)} ({cal.renderer}).",
         "",
         f"## Off the grid: {m['n']} random poses at rest that no stage saw",
         "",

@@ -19,7 +19,7 @@ from typing import Any
 
 from estimator.files import read_description, write_json
 from estimator.fit.plan import FitPlan
-from scenes.cliargs import duration_text
+from scenes.cliargs import UsageError, duration_text
 
 FIT_JSON = "fit.json"
 KIND = "simtwo-bridge fit"
@@ -138,8 +138,9 @@ def resume_or_start(
     folder: Path, options: FitOptions, make_plan: Any, *, data_flag: str = "--data"
 ) -> tuple[FitState, bool]:
     """The fit in `folder` with `options`: the one recorded there (True), or a new one whose
-    plan `make_plan()` makes (False). FitError when the record there has other options (each
-    difference named, as the flags say it) or `folder` holds other files than a fit's."""
+    plan `make_plan()` makes (False). UsageError (exit 2, as `train` refuses another
+    training's checkpoint) when the record there has other options, each difference named
+    as the flags say it; FitError when `folder` holds other files than a fit's."""
     old = read_state(folder)
     if old is None:
         if folder.is_dir() and any(folder.iterdir()):
@@ -152,7 +153,7 @@ def resume_or_start(
         return state, False
     diffs = options.differences(old["options"])
     if diffs:
-        raise FitError(
+        raise UsageError(
             f"{folder / FIT_JSON}: this fit was started with other options, and continuing "
             f"it with these would mix two fits: " + "; ".join(diffs) + ". Run it with the "
             f"options it started with, or pick another --out (or {data_flag}) for a new fit"
