@@ -895,7 +895,7 @@ def test_with_skip_the_frozen_blocks_output_is_cached_and_trains_as_they_would(
     from estimator.model.backbones import preprocess
     from estimator.model.network import Trunk, frozen
     from estimator.training.epochs import fit
-    from estimator.training.train import _check_frozen_front, _fresh_heads
+    from estimator.training.train import _check_frozen_front, fresh_heads
 
     backbone = load_efficientnet_lite0()
     rows = open_dataset(tiny).training_rows()
@@ -908,7 +908,7 @@ def test_with_skip_the_frozen_blocks_output_is_cached_and_trains_as_they_would(
     config = TrainConfig(head=HeadSpec(skip=4), tail_blocks=trained, max_epochs=2, repeats=1)
     tr, va = np.arange(0, len(rows), 2), np.arange(1, len(rows), 2)
     torch.manual_seed(0)
-    heads = _fresh_heads(config, backbone, tuple(side.shape[1:]), poses[tr, :2])
+    heads = fresh_heads(config, backbone, tuple(side.shape[1:]), poses[tr, :2])
     _check_frozen_front(heads.tail, backbone, trained)
     assert len(heads.tail.blocks) == 5
     with torch.inference_mode():

@@ -140,7 +140,7 @@ def _network_seconds(blocks: int, device, batch_size: int) -> tuple[float, float
     from estimator.model.network import Trunk, frozen
     from estimator.training.config import resolve_config, weights_path
     from estimator.training.epochs import fit
-    from estimator.training.train import _fresh_heads
+    from estimator.training.train import fresh_heads
 
     config = resolve_config("default", tail_blocks=blocks, batch_size=batch_size)
     backbone = build_backbone(config.backbone, weights_path(config))
@@ -169,7 +169,7 @@ def _network_seconds(blocks: int, device, batch_size: int) -> tuple[float, float
     train_idx = np.arange(int(rows * SPLIT[0]))
     val_idx = np.arange(len(train_idx), len(train_idx) + int(rows * SPLIT[1]))
     config = replace(config, schedule="cosine", max_epochs=3, early_stop=3)
-    heads = _fresh_heads(config, backbone, tuple(batch.shape[1:]), poses[train_idx, :2])
+    heads = fresh_heads(config, backbone, tuple(batch.shape[1:]), poses[train_idx, :2])
     ends: list[float] = []
     fit(heads, config.targets, pool, poses, train_idx, val_idx, config, progress=False,
         on_epoch=lambda _: ends.append(time.perf_counter()), device=device)  # fmt: skip

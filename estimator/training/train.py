@@ -54,7 +54,7 @@ from estimator.training.epochs import (
 from estimator.training.splits import split_around, split_indices
 from estimator.training.warm_start import held_out, warm_heads
 
-__all__ = ["Repetition", "TrainResult", "stopped_by_signals", "train"]
+__all__ = ["Repetition", "TrainResult", "fresh_heads", "stopped_by_signals", "train"]
 
 
 @dataclass
@@ -182,7 +182,7 @@ def train(
             # its coding too: the weights are fitted to it
             heads = warm_heads(config, key, backbone, shape)
         else:
-            heads = _fresh_heads(config, backbone, shape, poses[tr, :2])
+            heads = fresh_heads(config, backbone, shape, poses[tr, :2])
         if tail_pool is not None:
             _check_frozen_front(heads.tail, backbone, config.tail_blocks)
         fits: list[FitResult] = []
@@ -300,7 +300,7 @@ def _pool(
     return torch.from_numpy(np.concatenate(parts) if len(parts) > 1 else parts[0])
 
 
-def _fresh_heads(
+def fresh_heads(
     config: TrainConfig, backbone: torch.nn.Module, trunk_shape: tuple[int, ...], xy: np.ndarray
 ) -> PoseHeads:
     """A randomly initialised tail (a copy of the backbone's end) and heads; `xy` (N, 2) m are
